@@ -1,0 +1,5 @@
+carve_add_module(dataset DEPS carve_sim carve_geometry carve_common opencv_core opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
+file(GLOB _tests CONFIGURE_DEPENDS ${CARVE_SOURCE_DIR}/test/core/dataset/*_test.cpp)
+if(_tests)
+  carve_add_test(carve_dataset_test SOURCES ${_tests} DEPS carve_dataset)
+endif()

@@ -1,0 +1,5 @@
+carve_add_module(eval DEPS carve_geometry carve_common opencv_core opencv_imgcodecs nlohmann_json::nlohmann_json)
+file(GLOB _tests CONFIGURE_DEPENDS ${CARVE_SOURCE_DIR}/test/core/eval/*_test.cpp)
+if(_tests)
+  carve_add_test(carve_eval_test SOURCES ${_tests} DEPS carve_eval)
+endif()

@@ -1,0 +1,5 @@
+carve_add_module(sim DEPS carve_geometry carve_common opencv_core opencv_imgproc)
+file(GLOB _tests CONFIGURE_DEPENDS ${CARVE_SOURCE_DIR}/test/core/sim/*_test.cpp)
+if(_tests)
+  carve_add_test(carve_sim_test SOURCES ${_tests} DEPS carve_sim)
+endif()

@@ -1,0 +1,5 @@
+carve_add_module(stream DEPS carve_engine carve_dataset carve_geometry carve_common opencv_core opencv_imgproc opencv_video)
+file(GLOB _tests CONFIGURE_DEPENDS ${CARVE_SOURCE_DIR}/test/core/stream/*_test.cpp)
+if(_tests)
+  carve_add_test(carve_stream_test SOURCES ${_tests} DEPS carve_stream)
+endif()
