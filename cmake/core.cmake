@@ -52,7 +52,12 @@ function(carve_add_tool name)
 endfunction()
 
 # Modules, in dependency order. Each owns src/core/<module>/module.cmake.
+# CARVE_SKIP_MODULES (a ;-list) leaves modules out of a local build, e.g. while one is mid-edit.
+set(CARVE_SKIP_MODULES "" CACHE STRING "core modules to leave out of this build")
 foreach(_module common geometry engine sim dataset stream mapping eval)
+  if(_module IN_LIST CARVE_SKIP_MODULES)
+    continue()
+  endif()
   if(EXISTS ${CARVE_SOURCE_DIR}/src/core/${_module}/module.cmake)
     include(${CARVE_SOURCE_DIR}/src/core/${_module}/module.cmake)
   endif()
@@ -61,3 +66,14 @@ endforeach()
 # The core must stay ROS-free (STYLE.md): fail the build if a ROS header creeps in.
 add_test(NAME core_has_no_ros_includes
          COMMAND ${CARVE_SOURCE_DIR}/test/check_core_is_ros_free.sh ${CARVE_SOURCE_DIR})
+
+if(CARVE_WITH_ROS)
+  # Core modules the nodelets link (whichever exist in this checkout).
+  set(CARVE_ROS_CORE_LIBS)
+  foreach(_lib carve_stream carve_mapping carve_dataset carve_sim carve_engine carve_geometry carve_common)
+    if(TARGET ${_lib})
+      list(APPEND CARVE_ROS_CORE_LIBS ${_lib})
+    endif()
+  endforeach()
+  carve_ros_build_ros_layer()
+endif()

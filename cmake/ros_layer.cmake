@@ -1,0 +1,45 @@
+# The thin ROS layer: messages, the nodelet library, rostests. Included from CMakeLists.txt when
+# catkin is found. Algorithms live in the core (cmake/core.cmake), never here.
+find_package(PCL REQUIRED COMPONENTS common)  # "common" only: a bare find_package pulls VTK
+
+add_message_files(DIRECTORY msg FILES Window.msg Octomap.msg)
+add_service_files(DIRECTORY srv FILES SaveMap.srv BoundingBoxQuery.srv)
+generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs)
+
+catkin_package(
+  INCLUDE_DIRS include
+  LIBRARIES carve_nodelets
+  CATKIN_DEPENDS roscpp nodelet message_runtime std_msgs geometry_msgs sensor_msgs nav_msgs
+                 visualization_msgs std_srvs)
+
+# Built after the core (carve_ros_build_ros_layer is called at the end of core.cmake).
+macro(carve_ros_build_ros_layer)
+  file(GLOB _ros_srcs CONFIGURE_DEPENDS ${CARVE_SOURCE_DIR}/src/ros/*.cpp)
+  add_library(carve_nodelets SHARED ${_ros_srcs})
+  target_include_directories(carve_nodelets PUBLIC ${CARVE_SOURCE_DIR}/include
+                             SYSTEM PUBLIC ${catkin_INCLUDE_DIRS} ${PCL_INCLUDE_DIRS})
+  target_link_libraries(carve_nodelets PUBLIC ${CARVE_ROS_CORE_LIBS} ${catkin_LIBRARIES}
+                        ${PCL_LIBRARIES})
+  add_dependencies(carve_nodelets ${PROJECT_NAME}_generate_messages_cpp ${catkin_EXPORTED_TARGETS})
+
+  install(TARGETS carve_nodelets
+          LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+  install(FILES nodelet_plugins.xml DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+  install(DIRECTORY launch config DESTINATION ${CATKIN_PACKAGE_SHARE_DESTINATION})
+
+  # ROS-layer unit tests (no master) and rostests. rostests run via ctest, like the gtests, so
+  # one `ctest` run reports every test.
+  if(CARVE_BUILD_TESTS)
+    file(GLOB _ros_tests CONFIGURE_DEPENDS ${CARVE_SOURCE_DIR}/test/ros/*_test.cpp)
+    if(_ros_tests)
+      carve_add_test(carve_ros_test SOURCES ${_ros_tests} DEPS carve_nodelets)
+    endif()
+    file(GLOB _rostests CONFIGURE_DEPENDS ${CARVE_SOURCE_DIR}/test/rostest/*.test)
+    foreach(_rostest ${_rostests})
+      get_filename_component(_name ${_rostest} NAME_WE)
+      add_test(NAME rostest_${_name}
+               COMMAND ${CARVE_SOURCE_DIR}/test/rostest/run_rostest.sh ${_rostest})
+      set_tests_properties(rostest_${_name} PROPERTIES LABELS rostest TIMEOUT 600)
+    endforeach()
+  endif()
+endmacro()

@@ -1,0 +1,29 @@
+<launch>
+  <!-- CARVE on a camera: roslaunch carve_ros carve.launch image:=/camera/image_raw weights:=/path/model.safetensors -->
+  <arg name="image" default="/camera/image_raw"/>
+  <arg name="camera_info" default="/camera/camera_info"/>
+  <arg name="weights" default=""/>
+  <arg name="config" default=""/>
+  <arg name="engine" default="network"/>
+  <arg name="device" default="cpu"/>
+  <arg name="dtype" default="fp32"/>
+  <arg name="manager" default="carve_manager"/>
+  <arg name="start_manager" default="true"/>
+  <arg name="params" default="$(find carve_ros)/config/carve.yaml"/>
+  <arg name="bond" default="--no-bond"/>  <!-- no bond: sim-time clock jumps must not unload it -->
+
+  <node if="$(arg start_manager)" pkg="nodelet" type="nodelet" name="$(arg manager)"
+        args="manager" output="screen"/>
+
+  <node pkg="nodelet" type="nodelet" name="carve"
+        args="load carve_ros/CarveNodelet $(arg manager) $(arg bond)" output="screen">
+    <rosparam command="load" file="$(arg params)"/>
+    <param name="weights" value="$(arg weights)"/>
+    <param name="config" value="$(arg config)"/>
+    <param name="engine" value="$(arg engine)"/>
+    <param name="device" value="$(arg device)"/>
+    <param name="dtype" value="$(arg dtype)"/>
+    <remap from="image" to="$(arg image)"/>
+    <remap from="camera_info" to="$(arg camera_info)"/>
+  </node>
+</launch>

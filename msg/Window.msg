@@ -1,0 +1,19 @@
+# One window of the CARVE pipeline after alignment into the map frame.
+std_msgs/Header header        # stamp: the window's last frame; frame_id: the map frame
+uint32 window_id
+string engine                 # which engine produced it: vggt, carve, tiny, groundtruth
+time[] frame_stamps           # source image stamps, in window order
+geometry_msgs/Pose[] poses    # map <- camera optical frame, one per frame
+float64[] fx                  # intrinsics of the published depth images, one per frame
+float64[] fy
+float64[] cx
+float64[] cy
+uint32 width                  # size of the published depth images
+uint32 height
+float64 scale                 # factor from the window's normalised units to map units
+string scale_mode             # none | fixed | depth | trajectory
+float64 alignment_residual    # robust RMS residual of the shared-frame alignment (map units)
+uint32 alignment_inliers
+bool rejected                 # true: the window was not integrated (see reject_reason)
+string reject_reason
+float64 inference_ms

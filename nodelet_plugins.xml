@@ -1,0 +1,8 @@
+<library path="lib/libcarve_nodelets">
+  <class name="carve_ros/CarveNodelet" type="carve_ros::CarveNodelet" base_class_type="nodelet::Nodelet">
+    <description>
+      Buffers camera frames into sliding windows, runs the CARVE engine on each, chains the windows
+      into one trajectory and publishes depth, confidence, CameraInfo, PointCloud2, pose, path and TF.
+    </description>
+  </class>
+</library>

@@ -1,0 +1,81 @@
+#include "carve_ros/ros/carve_params.h"
+
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <set>
+#include <sstream>
+
+namespace carve_ros {
+namespace {
+
+std::string readFile(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return buffer.str();
+}
+
+TEST(CarveParamsTest, DefaultsAreValidExceptForMissingWeights) {
+  CarveNodeletConfig config;
+  EXPECT_NE(validate(config).find("~weights"), std::string::npos);
+  config.weights = "/some/model.safetensors";
+  EXPECT_EQ(validate(config), "");
+  config.engine = "groundtruth";
+  config.weights.clear();
+  EXPECT_EQ(validate(config), "");
+}
+
+TEST(CarveParamsTest, BadValuesNameTheParameterAndTheValidChoices) {
+  CarveNodeletConfig config;
+  config.engine = "groundtruth";
+  config.device = "tpu";
+  EXPECT_NE(validate(config).find("~device is 'tpu'; valid: cpu, cuda"), std::string::npos);
+  config.device = "cpu";
+  config.odom_frame = "odom";
+  EXPECT_NE(validate(config).find("~odom_frame and ~base_frame"), std::string::npos);
+  config.base_frame = "base_link";
+  EXPECT_EQ(validate(config), "");
+  config.map_frame = "/map";
+  EXPECT_NE(validate(config).find("not start with '/'"), std::string::npos);
+}
+
+TEST(CarveParamsTest, NamesAreUnique) {
+  std::set<std::string> names;
+  for (const auto& entry : carveNodeletParams()) {
+    EXPECT_TRUE(names.insert(entry.name).second) << "duplicate parameter " << entry.name;
+  }
+}
+
+// Every parameter is in the shipped yaml and documented in the README, and the yaml has no key
+// the nodelet does not read.
+TEST(CarveParamsTest, ShippedYamlAndReadmeCoverTheTable) {
+  const std::string yaml = readFile(std::string(CARVE_SOURCE_DIR) + "/config/carve.yaml");
+  const std::string readme = readFile(std::string(CARVE_SOURCE_DIR) + "/README.md");
+  ASSERT_FALSE(yaml.empty());
+  ASSERT_FALSE(readme.empty());
+  std::set<std::string> table;
+  for (const auto& entry : carveNodeletParams()) {
+    table.insert(entry.name);
+    EXPECT_NE(yaml.find("\n" + entry.name + ":"), std::string::npos)
+        << entry.name << " missing from config/carve.yaml";
+    EXPECT_NE(readme.find("`~" + entry.name + "`"), std::string::npos)
+        << entry.name << " missing from README.md";
+  }
+  std::istringstream lines(yaml);
+  std::string line;
+  while (std::getline(lines, line)) {
+    if (line.empty() || line[0] == '#' || line[0] == ' ') continue;
+    const std::string key = line.substr(0, line.find(':'));
+    EXPECT_TRUE(table.count(key)) << "config/carve.yaml sets unknown key " << key;
+  }
+}
+
+TEST(CarveParamsTest, MarkdownTableListsEveryParameterWithItsDefault) {
+  const std::string table = markdownTable(carveNodeletParams());
+  EXPECT_NE(table.find("| `~queue_size` | `4` |"), std::string::npos) << table;
+  EXPECT_NE(table.find("| `~map_frame` | `\"map\"` |"), std::string::npos) << table;
+}
+
+}  // namespace
+}  // namespace carve_ros
