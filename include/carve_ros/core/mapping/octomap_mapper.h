@@ -1,0 +1,112 @@
+#pragma once
+
+#include <condition_variable>
+#include <cstddef>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "carve_ros/core/mapping/keyframe_cloud_store.h"
+#include "carve_ros/core/mapping/octomap_integrator.h"
+
+namespace carve::mapping {
+
+// The correctable map: an OctomapIntegrator fed with keyframe clouds, each kept (compressed, in
+// its camera frame) with its pose, so that when poses change (a re-aligned window, a loop
+// closure) the map is rebuilt from the stored clouds in a background thread. The rebuild fills
+// a second tree; keyframes inserted (and boxes cleared) meanwhile go into the live tree and are
+// replayed into the new one before the two are swapped under the lock, so nothing is lost and
+// insertKeyframe never waits for a rebuild. What the map integrates is exactly what it stores
+// (the decimated, quantised cloud), so a rebuild equals a fresh integration with the new poses.
+// Thread-safe: every public method may be called from any thread.
+class OctomapMapper {
+ public:
+  struct Config {
+    OctomapIntegrator::Config integrator;
+    KeyframeCloudStore::Config store;
+    std::size_t rebuild_batch_scans = 8;  // keyframes per integrateBatch during a rebuild
+    int rebuild_threads = 0;  // threads of the rebuild's integrator; 0 = integrator.num_threads
+    std::string validate() const;
+  };
+
+  explicit OctomapMapper(const Config& config);
+  ~OctomapMapper();  // stops a running rebuild
+  OctomapMapper(const OctomapMapper&) = delete;
+  OctomapMapper& operator=(const OctomapMapper&) = delete;
+
+  const Config& config() const { return config_; }
+
+  // Drops points under integrator.min_confidence, stores the cloud and integrates it from the
+  // camera centre. Throws carve::Error if `id` is already in the map.
+  IntegrationStats insertKeyframe(KeyframeId id, const PointCloud& cloud_C,
+                                  const Eigen::Isometry3d& T_W_C);
+
+  // Moves keyframes and starts a background rebuild (queued behind a running one). Throws
+  // carve::Error naming the first unknown id, before moving anything.
+  void updatePoses(const std::map<KeyframeId, Eigen::Isometry3d>& T_W_C_by_id);
+  void requestRebuild();        // rebuild with the current poses
+  bool rebuildPending() const;  // requested or running
+  void waitForRebuild() const;  // until no rebuild is requested or running
+  std::size_t rebuildsCompleted() const;
+  double lastRebuildSeconds() const;
+
+  void reset();  // empties the map and the store, abandons a running rebuild
+  void prune();  // octomap's prune of the live tree (less memory, same voxels)
+  // octomap_server's ~clear_bbx; recorded, so a rebuild clears the box again at the same point.
+  void clearBoundingBox(const Eigen::Vector3d& min_W, const Eigen::Vector3d& max_W);
+  void save(const std::string& path) const;  // .bt or .ot
+
+  MapStats stats() const;
+  std::size_t numKeyframes() const;
+  std::size_t storedPoints() const;
+  std::size_t storeMemoryBytes() const;
+  // Changes since the last call; `full` after a rebuild swap or reset.
+  MapChanges takeChanges();
+  bool hasChanges() const;  // cheap: whether takeChanges() would report anything
+
+  // Runs fn(const OctomapIntegrator&) under the map lock (renderings, serialisation): the map
+  // does not change meanwhile. Keep it short: it blocks insertKeyframe.
+  template <typename Fn>
+  decltype(auto) withMap(Fn&& fn) const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return fn(static_cast<const OctomapIntegrator&>(*live_));
+  }
+
+ private:
+  // One step of the map's history, replayed in order by a rebuild.
+  struct Op {
+    bool is_clear = false;
+    KeyframeId id = 0;
+    Eigen::Vector3d min_W = Eigen::Vector3d::Zero();
+    Eigen::Vector3d max_W = Eigen::Vector3d::Zero();
+  };
+
+  void rebuildLoop();
+  // Applies ops [begin, end) to `target`, with clouds and poses looked up under the lock.
+  bool replay(std::size_t begin, std::size_t end, std::uint64_t generation,
+              OctomapIntegrator* target);
+
+  const Config config_;
+  OctomapIntegrator::Config rebuild_integrator_config_;
+
+  mutable std::mutex mutex_;
+  mutable std::condition_variable cv_;
+  std::unique_ptr<OctomapIntegrator> live_;
+  KeyframeCloudStore store_;
+  std::vector<Op> history_;
+  std::uint64_t generation_ = 0;  // bumped by reset(): a rebuild of an older one is dropped
+  bool rebuild_requested_ = false;
+  bool rebuilding_ = false;
+  bool stop_ = false;
+  bool swapped_since_take_ = false;
+  std::size_t rebuilds_completed_ = 0;
+  double last_rebuild_s_ = 0.0;
+  std::thread worker_;
+};
+
+}  // namespace carve::mapping
