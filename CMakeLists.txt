@@ -30,7 +30,7 @@ if(CARVE_WITH_ROS)
   find_package(catkin QUIET COMPONENTS
     roscpp nodelet pluginlib image_transport cv_bridge tf2 tf2_ros tf2_eigen tf2_geometry_msgs
     message_filters diagnostic_updater pcl_conversions sensor_msgs geometry_msgs nav_msgs
-    visualization_msgs std_msgs std_srvs message_generation)
+    visualization_msgs std_msgs std_srvs tf2_msgs rosbag message_generation)
   if(NOT catkin_FOUND)
     message(WARNING "catkin not found: building the ROS-free core only")
     set(CARVE_WITH_ROS OFF)

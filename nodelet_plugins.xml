@@ -5,4 +5,10 @@
       into one trajectory and publishes depth, confidence, CameraInfo, PointCloud2, pose, path and TF.
     </description>
   </class>
+  <class name="carve_ros/OctomapNodelet" type="carve_ros::OctomapNodelet" base_class_type="nodelet::Nodelet">
+    <description>
+      Fuses CarveNodelet's clouds into an OctoMap (octomap_server's topics, parameters and
+      services, faster, throttled, and rebuildable when poses change).
+    </description>
+  </class>
 </library>

@@ -40,7 +40,8 @@
 
   <build_depend>message_generation</build_depend>
   <exec_depend>message_runtime</exec_depend>
-  <exec_depend>rosbag</exec_depend>
+  <depend>rosbag</depend>
+  <depend>tf2_msgs</depend>
   <exec_depend>rviz</exec_depend>
 
   <test_depend>rostest</test_depend>

@@ -63,6 +63,8 @@ foreach(_module common geometry engine sim dataset stream mapping eval)
   endif()
 endforeach()
 
+include(${CARVE_SOURCE_DIR}/src/tools/tools.cmake)
+
 # The core must stay ROS-free (STYLE.md): fail the build if a ROS header creeps in.
 add_test(NAME core_has_no_ros_includes
          COMMAND ${CARVE_SOURCE_DIR}/test/check_core_is_ros_free.sh ${CARVE_SOURCE_DIR})

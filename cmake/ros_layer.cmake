@@ -1,6 +1,8 @@
 # The thin ROS layer: messages, the nodelet library, rostests. Included from CMakeLists.txt when
 # catkin is found. Algorithms live in the core (cmake/core.cmake), never here.
 find_package(PCL REQUIRED COMPONENTS common)  # "common" only: a bare find_package pulls VTK
+# Debian has no octomap_msgs: use it when present, else our identical carve_ros/Octomap.
+find_package(octomap_msgs QUIET)
 
 add_message_files(DIRECTORY msg FILES Window.msg Octomap.msg)
 add_service_files(DIRECTORY srv FILES SaveMap.srv BoundingBoxQuery.srv)
@@ -20,7 +22,21 @@ macro(carve_ros_build_ros_layer)
                              SYSTEM PUBLIC ${catkin_INCLUDE_DIRS} ${PCL_INCLUDE_DIRS})
   target_link_libraries(carve_nodelets PUBLIC ${CARVE_ROS_CORE_LIBS} ${catkin_LIBRARIES}
                         ${PCL_LIBRARIES})
+  if(octomap_msgs_FOUND)
+    target_compile_definitions(carve_nodelets PUBLIC CARVE_HAVE_OCTOMAP_MSGS)
+    target_include_directories(carve_nodelets SYSTEM PUBLIC ${octomap_msgs_INCLUDE_DIRS})
+  endif()
   add_dependencies(carve_nodelets ${PROJECT_NAME}_generate_messages_cpp ${catkin_EXPORTED_TARGETS})
+
+  # ROS tools run through scripts/carve (they need ROS libraries, unlike src/tools).
+  if(TARGET carve_dataset)
+    add_executable(carve_make_bag ${CARVE_SOURCE_DIR}/src/ros_tools/make_bag_main.cpp)
+    target_link_libraries(carve_make_bag PRIVATE carve_nodelets carve_dataset)
+    install(TARGETS carve_make_bag RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  endif()
+
+  add_executable(carve_params_doc ${CARVE_SOURCE_DIR}/src/ros_tools/params_doc_main.cpp)
+  target_link_libraries(carve_params_doc PRIVATE carve_nodelets)
 
   install(TARGETS carve_nodelets
           LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})

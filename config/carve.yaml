@@ -1,15 +1,37 @@
-# CarveNodelet parameters (private namespace). Every key is documented in README.md.
+# CarveNodelet parameters (private namespace). README.md documents every key.
+# Frames (REP 103 / 105)
 map_frame: map
-camera_frame: ""        # empty: the image's header.frame_id
-odom_frame: ""          # set both odom_frame and base_frame to publish map->odom
+camera_frame: ""            # empty: the image's header.frame_id
+odom_frame: ""              # set odom_frame and base_frame to publish map->odom instead of map->camera
 base_frame: ""
 publish_tf: true
-engine: network         # network | groundtruth
-weights: ""             # path to model.safetensors
-config: ""              # config.json; empty = VGGT-1B
+# Engine
+engine: network             # network | groundtruth
+weights: ""                 # model.safetensors (VGGT-1B or CARVE)
+config: ""                  # config.json; empty = VGGT-1B
 key_mapping: ""
-device: cpu             # cpu | cuda
-dtype: fp32             # fp32 | bf16 | fp16 (cuda only)
+device: cpu                 # cpu | cuda
+dtype: fp32                 # fp32 | bf16 | fp16 (cuda only)
 threads: 0
+gt_world_frame: world       # groundtruth engine: ground-truth TF (world -> camera)
+gt_camera_frame: camera_gt
+corrupt: ""
+# Scheduling
 queue_size: 4
 image_timeout_s: 5.0
+tf_timeout_s: 0.5
+time_jump_back_s: 1.0
+max_path_length: 10000
+# Streaming (GPU: window_size 16, window_overlap 4)
+window_size: 8
+window_overlap: 2
+keyframe_min_disparity_px: 30.0
+keyframe_max_interval: 10
+align_method: median_scale_points
+overlap_policy: first
+output_resolution: network
+confidence_mode: percentile
+confidence_threshold: 10.0
+use_consistency: true
+scale_mode: none            # none | fixed | metric_depth (metric_depth topic) | external_trajectory (odom_frame TF)
+fixed_scale: 1.0

@@ -5,43 +5,121 @@
 namespace carve_ros {
 
 using C = CarveNodeletConfig;
+using carve::stream::alignMethodNames;
+using carve::stream::confidenceThresholdNames;
+using carve::stream::depthResolutionNames;
+using carve::stream::overlapPolicyNames;
+using carve::stream::scaleModeNames;
 
 const std::vector<ParamEntry<C>>& carveNodeletParams() {
   static const std::vector<ParamEntry<C>> table = {
-      param<std::string, C>("map_frame", [](C& c) -> auto& { return c.map_frame; },
-                            "fixed frame of the map, trajectory and clouds"),
-      param<std::string, C>("camera_frame", [](C& c) -> auto& { return c.camera_frame; },
-                            "camera optical frame; empty = the image's frame_id"),
-      param<std::string, C>("odom_frame", [](C& c) -> auto& { return c.odom_frame; },
-                            "with base_frame: publish map->odom through the robot's TF tree"),
-      param<std::string, C>("base_frame", [](C& c) -> auto& { return c.base_frame; },
-                            "robot base frame (see odom_frame)"),
-      param<bool, C>("publish_tf", [](C& c) -> auto& { return c.publish_tf; },
-                     "publish the estimated camera (or map->odom) transform"),
-      param<std::string, C>("engine", [](C& c) -> auto& { return c.engine; },
-                            "network (weights) or groundtruth (bag depth + TF)"),
-      param<std::string, C>("weights", [](C& c) -> auto& { return c.weights; },
-                            "model.safetensors of VGGT-1B or CARVE"),
-      param<std::string, C>("config", [](C& c) -> auto& { return c.config; },
-                            "network config.json; empty = VGGT-1B"),
-      param<std::string, C>("key_mapping", [](C& c) -> auto& { return c.key_mapping; },
-                            "JSON key mapping for a checkpoint with other tensor names"),
-      param<std::string, C>("device", [](C& c) -> auto& { return c.device; }, "cpu or cuda"),
-      param<std::string, C>("dtype", [](C& c) -> auto& { return c.dtype; },
-                            "backbone precision: fp32, bf16, fp16 (cuda only)"),
-      param<int, C>("threads", [](C& c) -> auto& { return c.threads; },
-                    "CPU threads for the engine; 0 = all cores"),
-      param<int, C>("queue_size", [](C& c) -> auto& { return c.queue_size; },
-                    "frames waiting for the engine; the oldest is dropped beyond"),
-      param<double, C>("image_timeout_s", [](C& c) -> auto& { return c.image_timeout_s; },
-                       "diagnostics warn when no image arrived for this long"),
+      param<std::string, C>(
+          "map_frame", [](C & c) -> auto& { return c.map_frame; },
+          "fixed frame of the map, trajectory and clouds"),
+      param<std::string, C>(
+          "camera_frame", [](C & c) -> auto& { return c.camera_frame; },
+          "camera optical frame; empty = the image's frame_id"),
+      param<std::string, C>(
+          "odom_frame", [](C & c) -> auto& { return c.odom_frame; },
+          "with base_frame: publish map->odom through the robot's TF tree"),
+      param<std::string, C>(
+          "base_frame", [](C & c) -> auto& { return c.base_frame; },
+          "robot base frame (see odom_frame)"),
+      param<bool, C>(
+          "publish_tf", [](C & c) -> auto& { return c.publish_tf; },
+          "publish the estimated camera (or map->odom) transform"),
+      param<std::string, C>(
+          "engine", [](C & c) -> auto& { return c.engine; },
+          "network (weights) or groundtruth (depth topic + TF ground truth)"),
+      param<std::string, C>(
+          "weights", [](C & c) -> auto& { return c.weights; },
+          "model.safetensors of VGGT-1B or CARVE"),
+      param<std::string, C>(
+          "config", [](C & c) -> auto& { return c.config; },
+          "network config.json; empty = VGGT-1B"),
+      param<std::string, C>(
+          "key_mapping", [](C & c) -> auto& { return c.key_mapping; },
+          "JSON key mapping for a checkpoint with other tensor names"),
+      param<std::string, C>(
+          "device", [](C & c) -> auto& { return c.device; }, "cpu or cuda"),
+      param<std::string, C>(
+          "dtype", [](C & c) -> auto& { return c.dtype; },
+          "backbone precision: fp32, bf16, fp16 (cuda only)"),
+      param<int, C>(
+          "threads", [](C & c) -> auto& { return c.threads; },
+          "CPU threads for the engine; 0 = all cores"),
+      param<std::string, C>(
+          "gt_world_frame", [](C & c) -> auto& { return c.gt_world_frame; },
+          "groundtruth engine: TF frame of the ground-truth world"),
+      param<std::string, C>(
+          "gt_camera_frame", [](C & c) -> auto& { return c.gt_camera_frame; },
+          "groundtruth engine: TF frame of the ground-truth camera"),
+      param<std::string, C>(
+          "corrupt", [](C & c) -> auto& { return c.corrupt; },
+          "groundtruth engine: corruption, e.g. depth=0.02,trans=0.01,rot=0.5,fov=0.03,seed=1"),
+      param<int, C>(
+          "queue_size", [](C & c) -> auto& { return c.queue_size; },
+          "frames waiting for the engine; the oldest is dropped beyond"),
+      param<double, C>(
+          "image_timeout_s", [](C & c) -> auto& { return c.image_timeout_s; },
+          "diagnostics warn when no image arrived for this long"),
+      param<double, C>(
+          "tf_timeout_s", [](C & c) -> auto& { return c.tf_timeout_s; },
+          "how long an image waits for TF at its stamp"),
+      param<double, C>(
+          "time_jump_back_s", [](C & c) -> auto& { return c.time_jump_back_s; },
+          "a stamp this far behind the previous one resets the pipeline (bag loop)"),
+      param<int, C>(
+          "max_path_length", [](C & c) -> auto& { return c.max_path_length; },
+          "poses kept in the published path"),
+      param<int, C>(
+          "window_size", [](C & c) -> auto& { return c.pipeline.windows.window_size; },
+          "frames per network window (GPU 16, CPU 8)"),
+      param<int, C>(
+          "window_overlap", [](C & c) -> auto& { return c.pipeline.windows.overlap; },
+          "frames shared with the previous window (GPU 4, CPU 2)"),
+      param<double, C>(
+          "keyframe_min_disparity_px",
+          [](C & c) -> auto& { return c.pipeline.keyframes.min_disparity_px; },
+          "mean optical-flow disparity (px at 518 width) a keyframe needs; 0 = every frame"),
+      param<int, C>(
+          "keyframe_max_interval", [](C & c) -> auto& { return c.pipeline.keyframes.max_interval; },
+          "accept at least every N-th frame"),
+      enumParam<carve::stream::AlignMethod, C>(
+          "align_method", [](C & c) -> auto& { return c.pipeline.alignment.method; },
+          alignMethodNames(), "how a window is aligned to the map through its shared frames"),
+      enumParam<carve::stream::OverlapPolicy, C>(
+          "overlap_policy", [](C & c) -> auto& { return c.pipeline.overlap_policy; },
+          overlapPolicyNames(), "which window's output a frame seen twice keeps"),
+      enumParam<carve::stream::DepthResolution, C>(
+          "output_resolution", [](C & c) -> auto& { return c.pipeline.output.resolution; },
+          depthResolutionNames(), "resolution of the published depth and clouds"),
+      enumParam<carve::stream::ConfidenceThreshold, C>(
+          "confidence_mode", [](C & c) -> auto& { return c.pipeline.output.threshold_mode; },
+          confidenceThresholdNames(), "how confidence_threshold is read"),
+      param<double, C>(
+          "confidence_threshold",
+          [](C & c) -> auto& { return c.pipeline.output.confidence_threshold; },
+          "depth pixels below it are NaN (absolute value, or percentile per frame)"),
+      param<bool, C>(
+          "use_consistency", [](C & c) -> auto& { return c.pipeline.output.use_consistency; },
+          "also mask pixels where the point head disagrees with the depth"),
+      enumParam<carve::stream::ScaleMode, C>(
+          "scale_mode", [](C & c) -> auto& { return c.pipeline.scale.mode; }, scaleModeNames(),
+          "where metric scale comes from"),
+      param<double, C>(
+          "fixed_scale", [](C & c) -> auto& { return c.pipeline.scale.fixed_scale; },
+          "scale_mode fixed: metres per map unit"),
   };
   return table;
 }
 
-CarveNodeletConfig loadCarveNodeletConfig(const ros::NodeHandle& pnh) {
+CarveNodeletConfig loadCarveNodeletConfig(const ros::NodeHandle& pnh, std::string* error) {
   CarveNodeletConfig config;
-  for (const auto& entry : carveNodeletParams()) entry.load(pnh, config);
+  for (const auto& entry : carveNodeletParams()) {
+    const std::string problem = entry.load(pnh, config);
+    if (!problem.empty() && error && error->empty()) *error = problem;
+  }
   return config;
 }
 
@@ -51,18 +129,25 @@ std::string validate(const CarveNodeletConfig& config) {
   static const std::set<std::string> dtypes = {"fp32", "bf16", "fp16"};
   if (!engines.count(config.engine))
     return "~engine is '" + config.engine + "'; valid: network, groundtruth";
-  if (!devices.count(config.device))
-    return "~device is '" + config.device + "'; valid: cpu, cuda";
+  if (!devices.count(config.device)) return "~device is '" + config.device + "'; valid: cpu, cuda";
   if (!dtypes.count(config.dtype))
     return "~dtype is '" + config.dtype + "'; valid: fp32, bf16, fp16";
   if (config.map_frame.empty() || config.map_frame[0] == '/')
     return "~map_frame '" + config.map_frame + "' must be non-empty and not start with '/'";
+  if (!config.camera_frame.empty() && config.camera_frame[0] == '/')
+    return "~camera_frame '" + config.camera_frame + "' must not start with '/'";
   if (!config.odom_frame.empty() != !config.base_frame.empty())
     return "~odom_frame and ~base_frame must be set together (got '" + config.odom_frame +
            "' and '" + config.base_frame + "')";
   if (config.queue_size < 1) return "~queue_size must be >= 1";
+  if (config.max_path_length < 1) return "~max_path_length must be >= 1";
   if (config.engine == "network" && config.weights.empty())
     return "~weights is empty: set it to a model.safetensors (or use engine:=groundtruth)";
+  if (config.pipeline.scale.mode == carve::stream::ScaleMode::kExternalTrajectory &&
+      config.odom_frame.empty() && config.engine != "groundtruth")
+    return "~scale_mode external_trajectory needs ~odom_frame (the trajectory is read from TF)";
+  const std::string pipeline = config.pipeline.validate();
+  if (!pipeline.empty()) return "pipeline: " + pipeline;
   return "";
 }
 

@@ -79,3 +79,42 @@ TEST(CarveParamsTest, MarkdownTableListsEveryParameterWithItsDefault) {
 
 }  // namespace
 }  // namespace carve_ros
+
+#include "carve_ros/ros/octomap_params.h"
+
+namespace carve_ros {
+namespace {
+
+TEST(OctomapParamsTest, ShippedYamlAndReadmeCoverTheTable) {
+  const std::string yaml = readFile(std::string(CARVE_SOURCE_DIR) + "/config/octomap.yaml");
+  const std::string readme = readFile(std::string(CARVE_SOURCE_DIR) + "/README.md");
+  std::set<std::string> table;
+  for (const auto& entry : octomapNodeletParams()) {
+    table.insert(entry.name);
+    EXPECT_NE(yaml.find("\n" + entry.name + ":"), std::string::npos)
+        << entry.name << " missing from config/octomap.yaml";
+    EXPECT_NE(readme.find("`~" + entry.name + "`"), std::string::npos)
+        << entry.name << " missing from README.md";
+  }
+  std::istringstream lines(yaml);
+  std::string line;
+  while (std::getline(lines, line)) {
+    if (line.empty() || line[0] == '#' || line[0] == ' ') continue;
+    EXPECT_TRUE(table.count(line.substr(0, line.find(':')))) << "config/octomap.yaml: " << line;
+  }
+}
+
+TEST(OctomapParamsTest, DefaultsFollowOctomapServer) {
+  const OctomapNodeletConfig config;
+  EXPECT_EQ(config.mapper.integrator.prob_hit, 0.7);
+  EXPECT_EQ(config.mapper.integrator.prob_miss, 0.4);
+  EXPECT_EQ(config.mapper.integrator.clamping_min, 0.12);
+  EXPECT_EQ(config.mapper.integrator.clamping_max, 0.97);
+  EXPECT_EQ(validate(config), "");
+  OctomapNodeletConfig bad;
+  bad.frame_id = "/map";
+  EXPECT_NE(validate(bad).find("~frame_id"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace carve_ros

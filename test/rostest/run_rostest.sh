@@ -1,4 +1,17 @@
 #!/bin/bash
 # Runs one rostest file (ctest calls this with the workspace environment already sourced).
+# A test that declares <arg name="bag"/> gets a bag of the built-in scene, made here first.
 set -eu
-exec rostest "$1"
+test_file=$1
+args=()
+if grep -q '<arg name="bag"/>' "$test_file"; then
+  bag_dir=${CARVE_TEST_BAG_DIR:-${ROS_HOME:-/tmp}/test_bags}
+  mkdir -p "$bag_dir"
+  bag="$bag_dir/sim_40f_320x240.bag"
+  if [ ! -s "$bag" ]; then
+    "$(dirname "$0")/../../scripts/carve" make-bag --dataset "sim:frames=40,width=320,height=240,fps=10" \
+      --out "$bag.tmp" && mv "$bag.tmp" "$bag"
+  fi
+  args+=("bag:=$bag")
+fi
+exec rostest "$test_file" "${args[@]}"

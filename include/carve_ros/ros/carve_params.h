@@ -5,6 +5,7 @@
 
 #include <ros/node_handle.h>
 
+#include "carve_ros/core/stream/pipeline.h"
 #include "carve_ros/ros/param_table.h"
 
 namespace carve_ros {
@@ -26,16 +27,31 @@ struct CarveNodeletConfig {
   std::string device = "cpu";      // cpu | cuda
   std::string dtype = "fp32";      // fp32 | bf16 | fp16 (fp16 needs cuda)
   int threads = 0;                 // 0 = all cores
+  // Ground-truth engine: poses from TF (gt_world_frame -> gt_camera_frame at the image stamp),
+  // depth from the metric_depth topic, intrinsics from camera_info.
+  std::string gt_world_frame = "world";
+  std::string gt_camera_frame = "camera_gt";
+  std::string corrupt;  // e.g. "depth=0.02,trans=0.01,rot=0.5,fov=0.03,seed=1"
 
   // Scheduling.
-  int queue_size = 4;              // drop-oldest queue between the callback and the engine
-  double image_timeout_s = 5.0;    // diagnostics warn when no image arrived for this long
+  int queue_size = 4;             // drop-oldest queue between the callback and the engine
+  double image_timeout_s = 5.0;   // diagnostics warn when no image arrived for this long
+  double tf_timeout_s = 0.5;      // how long to wait for TF at an image stamp
+  double time_jump_back_s = 1.0;  // a stamp this far behind the last one resets the pipeline
+  int max_path_length = 10000;    // poses kept in the published path
+
+  // The streaming core (keyframes, windows, alignment, outputs, metric scale).
+  carve::stream::PipelineConfig pipeline;
+
+  // A CPU-sized window by default (the nodelet's default device is cpu): 8 frames, 2 shared.
+  CarveNodeletConfig() { pipeline.windows = carve::stream::WindowSchedulerConfig::cpuDefaults(); }
 };
 
 const std::vector<ParamEntry<CarveNodeletConfig>>& carveNodeletParams();
 
-// Reads every entry of the table from pnh; returns the config (defaults where unset).
-CarveNodeletConfig loadCarveNodeletConfig(const ros::NodeHandle& pnh);
+// Reads every entry of the table from pnh (defaults where unset). Invalid enum names are
+// reported in *error (first one), the rest of the config is still read.
+CarveNodeletConfig loadCarveNodeletConfig(const ros::NodeHandle& pnh, std::string* error);
 
 // Empty when the config is usable, else one line naming the parameter and the problem.
 std::string validate(const CarveNodeletConfig& config);

@@ -3,6 +3,7 @@
 #include <functional>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <ros/node_handle.h>
@@ -17,7 +18,9 @@ struct ParamEntry {
   std::string name;
   std::string doc;
   std::function<std::string(const Config&)> show;
-  std::function<void(const ros::NodeHandle&, Config&)> load;
+  // Reads the parameter (default: the config's current value); returns an error naming the
+  // parameter when the value is invalid (an unknown enum name), else "".
+  std::function<std::string(const ros::NodeHandle&, Config&)> load;
 };
 
 template <typename T>
@@ -40,6 +43,40 @@ ParamEntry<Config> param(const std::string& name, Access access, const std::stri
   entry.load = [name, access](const ros::NodeHandle& nh, Config& config) {
     T& field = access(config);
     nh.param<T>(name, field, field);
+    return std::string();
+  };
+  return entry;
+}
+
+// An enum read by name, with the valid names listed when the value is not one of them.
+template <typename Enum, typename Config, typename Access>
+ParamEntry<Config> enumParam(const std::string& name, Access access,
+                             const std::vector<std::pair<std::string, Enum>>& names,
+                             const std::string& doc) {
+  std::string valid;
+  for (const auto& n : names) valid += (valid.empty() ? "" : ", ") + n.first;
+  auto nameOf = [names](Enum value) {
+    for (const auto& n : names)
+      if (n.second == value) return n.first;
+    return std::string("?");
+  };
+  ParamEntry<Config> entry;
+  entry.name = name;
+  entry.doc = doc + " (" + valid + ")";
+  entry.show = [access, nameOf](const Config& config) {
+    return showValue(nameOf(access(const_cast<Config&>(config))));
+  };
+  entry.load = [name, access, names, valid, nameOf](const ros::NodeHandle& nh, Config& config) {
+    Enum& field = access(config);
+    std::string text;
+    nh.param<std::string>(name, text, nameOf(field));
+    for (const auto& n : names) {
+      if (n.first == text) {
+        field = n.second;
+        return std::string();
+      }
+    }
+    return "~" + name + " is '" + text + "'; valid: " + valid;
   };
   return entry;
 }

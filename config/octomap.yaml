@@ -1,0 +1,22 @@
+# OctomapNodelet parameters (private namespace); octomap_server's names where they mean the same.
+frame_id: map
+resolution: 0.05
+sensor_model/hit: 0.7
+sensor_model/miss: 0.4
+sensor_model/min: 0.12
+sensor_model/max: 0.97
+sensor_model/max_range: 5.0
+pointcloud_min_z: -100.0
+pointcloud_max_z: 100.0
+occupancy_min_z: -100.0
+occupancy_max_z: 100.0
+min_confidence: 0.0
+color: false
+threads: 2
+store_voxel_size: 0.025
+latch: false
+publish_period_s: 1.0
+tf_timeout_s: 0.5
+point_stride: 2
+queue_size: 8
+save_path: map.bt

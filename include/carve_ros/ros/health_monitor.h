@@ -1,0 +1,61 @@
+#pragma once
+
+#include <cstdint>
+#include <mutex>
+#include <optional>
+#include <string>
+
+#include <diagnostic_updater/DiagnosticStatusWrapper.h>
+#include <ros/time.h>
+
+#include "carve_ros/core/geometry/pinhole_camera.h"
+#include "carve_ros/core/stream/pipeline.h"
+
+namespace carve_ros {
+
+// Collects what CarveNodelet's threads observe and turns it into one diagnostic status:
+// input and keyframe rates, window latency, drops, alignment health, scale in force, and the
+// problems a user must see (no images, TF missing, bad input, a fatal configuration error).
+class HealthMonitor {
+ public:
+  explicit HealthMonitor(double image_timeout_s) : image_timeout_s_(image_timeout_s) {}
+
+  void setFatal(const std::string& message);
+  void setInputTopic(const std::string& topic);
+  void setPaused(bool paused);
+  void setCalibratedCamera(const carve::geometry::PinholeCamera& camera);
+
+  void noteImage(double stamp_s);
+  void noteDropped();
+  void noteBadInput(const std::string& message);
+  void noteTfMissing(const std::string& message);
+  void noteReset();
+  void noteWindow(const carve::stream::WindowResult& window, double publish_ms,
+                  const carve::stream::PipelineStats& stats);
+
+  void report(diagnostic_updater::DiagnosticStatusWrapper& status);
+
+ private:
+  const double image_timeout_s_;
+  std::mutex mutex_;
+  std::string fatal_;
+  std::string input_topic_;
+  bool paused_ = false;
+  std::optional<carve::geometry::PinholeCamera> calibrated_;
+  std::optional<carve::geometry::PinholeCamera> estimated_;
+
+  std::uint64_t images_ = 0, images_at_report_ = 0;
+  std::uint64_t keyframes_ = 0, keyframes_at_report_ = 0;
+  std::uint64_t dropped_ = 0, bad_inputs_ = 0, resets_ = 0;
+  std::uint64_t windows_ = 0, windows_rejected_ = 0, frames_output_ = 0;
+  ros::WallTime last_image_wall_, last_report_wall_ = ros::WallTime::now();
+  ros::WallTime last_tf_missing_wall_, last_bad_input_wall_;
+  std::string last_bad_input_, last_tf_missing_, last_reject_reason_, engine_name_;
+  double last_inference_ms_ = 0.0, last_pipeline_ms_ = 0.0, last_publish_ms_ = 0.0;
+  double last_residual_ = 0.0;
+  int last_inliers_ = 0;
+  bool last_rejected_ = false;
+  carve::stream::ScaleEstimate scale_;
+};
+
+}  // namespace carve_ros

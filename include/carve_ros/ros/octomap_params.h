@@ -1,0 +1,35 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <ros/node_handle.h>
+
+#include "carve_ros/core/mapping/octomap_mapper.h"
+#include "carve_ros/core/mapping/projected_map.h"
+#include "carve_ros/ros/param_table.h"
+
+namespace carve_ros {
+
+// OctomapNodelet's private parameters; octomap_server's names where they mean the same thing.
+struct OctomapNodeletConfig {
+  std::string frame_id = "map";   // the map frame (octomap_server: frame_id)
+  bool latch = false;             // latch the map topics (octomap_server: latch)
+  double publish_period_s = 1.0;  // map topics are published at most this often, and only on change
+  double tf_timeout_s = 0.5;      // how long a cloud waits for map -> camera
+  int point_stride = 2;           // use every N-th pixel of the organised input cloud
+  int queue_size = 8;             // clouds waiting for integration (oldest dropped beyond)
+  std::string save_path = "map.bt";  // ~save_map with an empty path writes here
+  carve::mapping::OctomapMapper::Config mapper;
+  carve::mapping::ProjectionConfig projection;
+
+  OctomapNodeletConfig() {
+    mapper.integrator.max_range_m = 5.0;  // a monocular depth map is unreliable far away
+  }
+};
+
+const std::vector<ParamEntry<OctomapNodeletConfig>>& octomapNodeletParams();
+OctomapNodeletConfig loadOctomapNodeletConfig(const ros::NodeHandle& pnh);
+std::string validate(const OctomapNodeletConfig& config);
+
+}  // namespace carve_ros

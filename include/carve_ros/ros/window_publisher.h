@@ -1,0 +1,44 @@
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include <nav_msgs/Path.h>
+#include <ros/ros.h>
+#include <tf2_ros/buffer.h>
+#include <tf2_ros/transform_broadcaster.h>
+
+#include "carve_ros/core/stream/pipeline.h"
+#include "carve_ros/ros/carve_params.h"
+
+namespace carve_ros {
+
+// Turns the pipeline's window results into messages: depth, confidence, CameraInfo, organised
+// cloud, pose, path, the Window summary and TF (map -> camera, or map -> odom through the
+// robot's tree). Every message is stamped with its source image's stamp; a transform is never
+// sent twice with the same stamp.
+class WindowPublisher {
+ public:
+  WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& config);
+
+  // Needed for map -> odom (the robot's odom -> camera at each stamp).
+  void setTfBuffer(std::shared_ptr<tf2_ros::Buffer> buffer) { tf_buffer_ = std::move(buffer); }
+  // Returns the wall time spent converting and publishing, in ms.
+  double publish(const carve::stream::WindowResult& window, const std::string& camera_frame,
+                 const carve::stream::ScaleEstimate& scale);
+  void reset();  // clears the path and the TF stamp memory
+
+ private:
+  void publishTransform(const Eigen::Isometry3d& T_map_camera, const ros::Time& stamp,
+                        const std::string& camera_frame);
+
+  const CarveNodeletConfig config_;
+  ros::Publisher depth_pub_, confidence_pub_, info_pub_, points_pub_, pose_pub_, path_pub_,
+      window_pub_;
+  tf2_ros::TransformBroadcaster tf_broadcaster_;
+  std::shared_ptr<tf2_ros::Buffer> tf_buffer_;
+  nav_msgs::Path path_;
+  ros::Time last_tf_stamp_;
+};
+
+}  // namespace carve_ros

@@ -1,0 +1,134 @@
+#include "carve_ros/ros/health_monitor.h"
+
+#include <cmath>
+
+namespace carve_ros {
+namespace {
+constexpr double kRecentProblemS = 5.0;  // a TF / input problem this recent degrades the status
+using diagnostic_msgs::DiagnosticStatus;
+}  // namespace
+
+void HealthMonitor::setFatal(const std::string& message) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  fatal_ = message;
+}
+
+void HealthMonitor::setInputTopic(const std::string& topic) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  input_topic_ = topic;
+}
+
+void HealthMonitor::setPaused(bool paused) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  paused_ = paused;
+}
+
+void HealthMonitor::setCalibratedCamera(const carve::geometry::PinholeCamera& camera) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  calibrated_ = camera;
+}
+
+void HealthMonitor::noteImage(double) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++images_;
+  last_image_wall_ = ros::WallTime::now();
+}
+
+void HealthMonitor::noteDropped() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++dropped_;
+}
+
+void HealthMonitor::noteBadInput(const std::string& message) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++bad_inputs_;
+  last_bad_input_ = message;
+  last_bad_input_wall_ = ros::WallTime::now();
+}
+
+void HealthMonitor::noteTfMissing(const std::string& message) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  last_tf_missing_ = message;
+  last_tf_missing_wall_ = ros::WallTime::now();
+}
+
+void HealthMonitor::noteReset() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++resets_;
+}
+
+void HealthMonitor::noteWindow(const carve::stream::WindowResult& window, double publish_ms,
+                               const carve::stream::PipelineStats& stats) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  windows_ = stats.windows;
+  windows_rejected_ = stats.windows_rejected;
+  keyframes_ = stats.keyframes;
+  frames_output_ = stats.frames_output;
+  engine_name_ = window.engine_name;
+  last_inference_ms_ = window.inference_ms;
+  last_pipeline_ms_ = window.alignment_ms + window.output_ms;
+  last_publish_ms_ = publish_ms;
+  last_rejected_ = window.rejected;
+  if (window.rejected) last_reject_reason_ = window.reason;
+  last_residual_ = window.alignment.residual;
+  last_inliers_ = window.alignment.inliers;
+  scale_ = window.scale;
+  if (!window.frames.empty()) estimated_ = window.frames.back().camera_original;
+}
+
+void HealthMonitor::report(diagnostic_updater::DiagnosticStatusWrapper& status) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const ros::WallTime now = ros::WallTime::now();
+  const double elapsed = std::max(1e-3, (now - last_report_wall_).toSec());
+  status.add("input topic", input_topic_);
+  status.add("engine", engine_name_);
+  status.add("images received", images_);
+  status.add("input rate (Hz)", (images_ - images_at_report_) / elapsed);
+  status.add("keyframes", keyframes_);
+  status.add("keyframe rate (Hz)", (keyframes_ - keyframes_at_report_) / elapsed);
+  status.add("windows", windows_);
+  status.add("windows rejected", windows_rejected_);
+  status.add("frames published", frames_output_);
+  status.add("frames dropped (engine behind)", dropped_);
+  status.add("bad inputs", bad_inputs_);
+  status.add("resets", resets_);
+  status.add("window inference (ms)", last_inference_ms_);
+  status.add("window alignment + outputs (ms)", last_pipeline_ms_);
+  status.add("window publish (ms)", last_publish_ms_);
+  status.add("alignment residual", last_residual_);
+  status.add("alignment inliers", last_inliers_);
+  status.add("scale mode", carve::stream::scaleModeName(scale_.mode));
+  status.add("scale", scale_.scale);
+  status.add("scale is metric", scale_.metric ? "yes" : "no");
+  if (calibrated_ && estimated_ && calibrated_->fx > 0 && calibrated_->fy > 0) {
+    // Intrinsics from the network vs the calibrated camera, at the source resolution.
+    status.add("fx error vs camera_info (%)",
+               100.0 * std::abs(estimated_->fx - calibrated_->fx) / calibrated_->fx);
+    status.add("fy error vs camera_info (%)",
+               100.0 * std::abs(estimated_->fy - calibrated_->fy) / calibrated_->fy);
+  }
+  if (!last_bad_input_.empty()) status.add("last bad input", last_bad_input_);
+  if (!last_reject_reason_.empty()) status.add("last rejected window", last_reject_reason_);
+  images_at_report_ = images_;
+  keyframes_at_report_ = keyframes_;
+  last_report_wall_ = now;
+
+  if (!fatal_.empty()) {
+    status.summary(DiagnosticStatus::ERROR, fatal_);
+  } else if (paused_) {
+    status.summary(DiagnosticStatus::WARN, "paused (call ~resume)");
+  } else if (images_ == 0 || (now - last_image_wall_).toSec() > image_timeout_s_) {
+    status.summaryf(DiagnosticStatus::WARN, "no image on %s for %.0f s", input_topic_.c_str(),
+                    image_timeout_s_);
+  } else if (!last_tf_missing_.empty() && (now - last_tf_missing_wall_).toSec() < kRecentProblemS) {
+    status.summary(DiagnosticStatus::WARN, "TF missing: " + last_tf_missing_);
+  } else if (!last_bad_input_.empty() && (now - last_bad_input_wall_).toSec() < kRecentProblemS) {
+    status.summary(DiagnosticStatus::WARN, "dropping input: " + last_bad_input_);
+  } else if (last_rejected_) {
+    status.summary(DiagnosticStatus::WARN, "last window rejected: " + last_reject_reason_);
+  } else {
+    status.summary(DiagnosticStatus::OK, windows_ > 0 ? "mapping" : "receiving images");
+  }
+}
+
+}  // namespace carve_ros

@@ -1,0 +1,92 @@
+#include "carve_ros/ros/octomap_params.h"
+
+namespace carve_ros {
+
+using O = OctomapNodeletConfig;
+
+const std::vector<ParamEntry<O>>& octomapNodeletParams() {
+  static const std::vector<ParamEntry<O>> table = {
+      param<std::string, O>(
+          "frame_id", [](O & c) -> auto& { return c.frame_id; },
+          "map frame; clouds are transformed into it through TF"),
+      param<double, O>(
+          "resolution", [](O & c) -> auto& { return c.mapper.integrator.resolution_m; },
+          "voxel edge (m)"),
+      param<double, O>(
+          "sensor_model/hit", [](O & c) -> auto& { return c.mapper.integrator.prob_hit; },
+          "probability update of an endpoint"),
+      param<double, O>(
+          "sensor_model/miss", [](O & c) -> auto& { return c.mapper.integrator.prob_miss; },
+          "probability update of a voxel a ray passes"),
+      param<double, O>(
+          "sensor_model/min", [](O & c) -> auto& { return c.mapper.integrator.clamping_min; },
+          "clamping minimum"),
+      param<double, O>(
+          "sensor_model/max", [](O & c) -> auto& { return c.mapper.integrator.clamping_max; },
+          "clamping maximum"),
+      param<double, O>(
+          "sensor_model/max_range", [](O & c) -> auto& { return c.mapper.integrator.max_range_m; },
+          "rays are cut here (m); < 0 unlimited"),
+      param<double, O>(
+          "pointcloud_min_z", [](O & c) -> auto& { return c.mapper.integrator.pointcloud_min_z_m; },
+          "points below (map frame) are not inserted"),
+      param<double, O>(
+          "pointcloud_max_z", [](O & c) -> auto& { return c.mapper.integrator.pointcloud_max_z_m; },
+          "points above (map frame) are not inserted"),
+      param<double, O>(
+          "occupancy_min_z", [](O & c) -> auto& { return c.projection.occupancy_min_z_m; },
+          "projected_map and markers only show voxels above"),
+      param<double, O>(
+          "occupancy_max_z", [](O & c) -> auto& { return c.projection.occupancy_max_z_m; },
+          "projected_map and markers only show voxels below"),
+      param<float, O>(
+          "min_confidence", [](O & c) -> auto& { return c.mapper.integrator.min_confidence; },
+          "points whose confidence is below are not inserted"),
+      param<bool, O>(
+          "color", [](O & c) -> auto& { return c.mapper.integrator.color; },
+          "ColorOcTree (octomap_full carries colours)"),
+      param<int, O>(
+          "threads", [](O & c) -> auto& { return c.mapper.integrator.num_threads; },
+          "ray-casting threads"),
+      param<double, O>(
+          "store_voxel_size", [](O & c) -> auto& { return c.mapper.store.voxel_size_m; },
+          "keyframe clouds kept for rebuilds are decimated to this voxel (m)"),
+      param<bool, O>(
+          "latch", [](O & c) -> auto& { return c.latch; }, "latch the map topics"),
+      param<double, O>(
+          "publish_period_s", [](O & c) -> auto& { return c.publish_period_s; },
+          "map topics at most this often, and only when the map changed"),
+      param<double, O>(
+          "tf_timeout_s", [](O & c) -> auto& { return c.tf_timeout_s; },
+          "how long a cloud waits for its transform"),
+      param<int, O>(
+          "point_stride", [](O & c) -> auto& { return c.point_stride; },
+          "use every N-th pixel of the organised input cloud"),
+      param<int, O>(
+          "queue_size", [](O & c) -> auto& { return c.queue_size; },
+          "clouds waiting for integration; the oldest is dropped beyond"),
+      param<std::string, O>(
+          "save_path", [](O & c) -> auto& { return c.save_path; },
+          "file ~save_map writes when its request has no path (.bt or .ot)"),
+  };
+  return table;
+}
+
+OctomapNodeletConfig loadOctomapNodeletConfig(const ros::NodeHandle& pnh) {
+  OctomapNodeletConfig config;
+  for (const auto& entry : octomapNodeletParams()) entry.load(pnh, config);
+  return config;
+}
+
+std::string validate(const OctomapNodeletConfig& config) {
+  if (config.frame_id.empty() || config.frame_id[0] == '/')
+    return "~frame_id '" + config.frame_id + "' must be non-empty and not start with '/'";
+  if (config.publish_period_s <= 0) return "~publish_period_s must be > 0";
+  if (config.point_stride < 1) return "~point_stride must be >= 1";
+  if (config.queue_size < 1) return "~queue_size must be >= 1";
+  const std::string mapper = config.mapper.validate();
+  if (!mapper.empty()) return mapper;
+  return "";
+}
+
+}  // namespace carve_ros

@@ -1,0 +1,116 @@
+#include "carve_ros/ros/window_publisher.h"
+
+#include <geometry_msgs/PoseStamped.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
+#include <sensor_msgs/PointCloud2.h>
+#include <boost/make_shared.hpp>
+
+#include "carve_ros/Window.h"
+#include "carve_ros/ros/conversions.h"
+#include "carve_ros/ros/topics.h"
+
+namespace carve_ros {
+
+WindowPublisher::WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& config)
+    : config_(config) {
+  depth_pub_ = nh.advertise<sensor_msgs::Image>(topics::kDepth, 4);
+  confidence_pub_ = nh.advertise<sensor_msgs::Image>(topics::kDepthConfidence, 4);
+  info_pub_ = nh.advertise<sensor_msgs::CameraInfo>(topics::kDepthCameraInfo, 4);
+  points_pub_ = nh.advertise<sensor_msgs::PointCloud2>(topics::kPoints, 4);
+  pose_pub_ = nh.advertise<geometry_msgs::PoseStamped>(topics::kPose, 16);
+  path_pub_ = nh.advertise<nav_msgs::Path>(topics::kPath, 1, /*latch=*/true);
+  window_pub_ = nh.advertise<carve_ros::Window>(topics::kWindow, 4);
+  path_.header.frame_id = config_.map_frame;
+}
+
+void WindowPublisher::reset() {
+  path_.poses.clear();
+  last_tf_stamp_ = ros::Time();
+}
+
+void WindowPublisher::publishTransform(const Eigen::Isometry3d& T_map_camera,
+                                       const ros::Time& stamp, const std::string& camera_frame) {
+  if (!config_.publish_tf || stamp <= last_tf_stamp_) return;  // never the same stamp twice
+  std_msgs::Header header;
+  header.stamp = stamp;
+  header.frame_id = config_.map_frame;
+  if (config_.odom_frame.empty()) {
+    tf_broadcaster_.sendTransform(toTransform(T_map_camera, header, camera_frame));
+  } else {
+    // REP 105: odom keeps its parent-less chain to the camera; we publish map -> odom so that
+    // map -> camera equals the estimate. T_map_odom = T_map_camera * T_odom_camera^-1.
+    if (!tf_buffer_) return;
+    try {
+      const auto T_odom_camera = fromTransform(
+          tf_buffer_->lookupTransform(config_.odom_frame, camera_frame, stamp, ros::Duration(0.2))
+              .transform);
+      tf_broadcaster_.sendTransform(
+          toTransform(T_map_camera * T_odom_camera.inverse(), header, config_.odom_frame));
+    } catch (const tf2::TransformException& e) {
+      ROS_WARN_THROTTLE(5.0, "map -> %s not published: %s", config_.odom_frame.c_str(), e.what());
+      return;
+    }
+  }
+  last_tf_stamp_ = stamp;
+}
+
+double WindowPublisher::publish(const carve::stream::WindowResult& window,
+                                const std::string& camera_frame,
+                                const carve::stream::ScaleEstimate& scale) {
+  const ros::WallTime start = ros::WallTime::now();
+  auto summary = boost::make_shared<carve_ros::Window>();
+  summary->header.frame_id = config_.map_frame;
+  summary->window_id = window.window_id;
+  summary->engine = window.engine_name;
+  summary->scale = scale.scale;
+  summary->scale_mode = carve::stream::scaleModeName(scale.mode);
+  summary->alignment_residual = window.alignment.residual;
+  summary->alignment_inliers = window.alignment.inliers;
+  summary->rejected = window.rejected;
+  summary->reject_reason = window.reason;
+  summary->inference_ms = window.inference_ms;
+
+  for (const auto& frame : window.frames) {
+    std_msgs::Header header;
+    header.stamp.fromNSec(static_cast<std::uint64_t>(frame.stamp_ns));
+    header.frame_id = camera_frame;
+    if (depth_pub_.getNumSubscribers() > 0) depth_pub_.publish(toFloatImage(frame.depth, header));
+    if (confidence_pub_.getNumSubscribers() > 0 && !frame.confidence.empty())
+      confidence_pub_.publish(toFloatImage(frame.confidence, header));
+    info_pub_.publish(toCameraInfo(frame.camera, header));
+    if (points_pub_.getNumSubscribers() > 0)
+      points_pub_.publish(
+          toOrganisedCloud(frame.depth, frame.rgb, frame.confidence, frame.camera, header));
+
+    geometry_msgs::PoseStamped pose;
+    pose.header.stamp = header.stamp;
+    pose.header.frame_id = config_.map_frame;
+    pose.pose = toPose(frame.T_W_C);
+    pose_pub_.publish(boost::make_shared<geometry_msgs::PoseStamped>(pose));
+    path_.poses.push_back(pose);
+    publishTransform(frame.T_W_C, header.stamp, camera_frame);
+
+    summary->frame_stamps.push_back(header.stamp);
+    summary->poses.push_back(pose.pose);
+    summary->fx.push_back(frame.camera.fx);
+    summary->fy.push_back(frame.camera.fy);
+    summary->cx.push_back(frame.camera.cx);
+    summary->cy.push_back(frame.camera.cy);
+    summary->width = frame.camera.width;
+    summary->height = frame.camera.height;
+    summary->header.stamp = header.stamp;
+  }
+  if (!window.frames.empty()) {
+    while (static_cast<int>(path_.poses.size()) > config_.max_path_length) {
+      path_.poses.erase(path_.poses.begin());
+    }
+    path_.header.stamp = summary->header.stamp;
+    path_pub_.publish(boost::make_shared<nav_msgs::Path>(path_));
+  }
+  if (summary->header.stamp.isZero()) summary->header.stamp = ros::Time::now();
+  window_pub_.publish(summary);
+  return (ros::WallTime::now() - start).toSec() * 1e3;
+}
+
+}  // namespace carve_ros

@@ -1,0 +1,47 @@
+#pragma once
+
+#include <functional>
+#include <string>
+
+namespace carve::tools {
+
+struct OfflineOptions {
+  std::string dataset;
+  std::string out;
+  std::string engine;  // "" = groundtruth when the dataset has ground truth
+  std::string weights, config, key_mapping;
+  std::string device = "cpu";
+  std::string dtype = "fp32";
+  int threads = 0;
+  std::string corrupt;
+  int window = 16;
+  int overlap = 4;
+  double keyframe_disparity_px = 0.0;
+  std::string align = "median_scale_points";
+  std::string scale_mode = "none";
+  double fixed_scale = 1.0;
+  std::string frames;  // "A:B"
+  double resolution_m = 0.05;
+  double max_range_m = 4.0;
+  std::string octomap;  // "" = OUT/map.bt
+  bool map = true;
+  bool write_depth = true;
+  bool progress = true;
+};
+
+struct OfflineSummary {
+  std::string text;  // what the tool prints at the end
+};
+
+// Runs dataset -> Pipeline -> outputs (files listed in offline_main.cpp). `interrupted` is
+// polled between frames: when it returns true the run stops and writes what it has.
+class OfflineRunner {
+ public:
+  explicit OfflineRunner(const OfflineOptions& options);
+  OfflineSummary run(const std::function<bool()>& interrupted);
+
+ private:
+  OfflineOptions options_;
+};
+
+}  // namespace carve::tools
