@@ -1,4 +1,16 @@
-carve_add_module(dataset DEPS carve_sim carve_geometry carve_common opencv_core opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
+# Dataset readers (images, 7-Scenes, TUM, ROS-free rosbag, the built-in scene). libbz2 reads
+# bz2-compressed bag chunks; liblz4 (optional) reads lz4 ones.
+find_package(BZip2 REQUIRED)
+find_path(CARVE_LZ4_INCLUDE_DIR lz4frame.h)
+find_library(CARVE_LZ4_LIBRARY lz4)
+carve_add_module(dataset DEPS carve_sim carve_geometry carve_common opencv_core opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json BZip2::BZip2)
+if(CARVE_LZ4_INCLUDE_DIR AND CARVE_LZ4_LIBRARY)
+  target_include_directories(carve_dataset PRIVATE ${CARVE_LZ4_INCLUDE_DIR})
+  target_link_libraries(carve_dataset PUBLIC ${CARVE_LZ4_LIBRARY})
+  target_compile_definitions(carve_dataset PRIVATE CARVE_HAVE_LZ4)
+else()
+  message(STATUS "liblz4 not found: bag reader without lz4 chunks")
+endif()
 file(GLOB _tests CONFIGURE_DEPENDS ${CARVE_SOURCE_DIR}/test/core/dataset/*_test.cpp)
 if(_tests)
   carve_add_test(carve_dataset_test SOURCES ${_tests} DEPS carve_dataset)

@@ -1,0 +1,29 @@
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+namespace carve::eval {
+
+// One pose of a trajectory: camera-to-world at a time stamp (seconds, as in TUM files).
+struct StampedPose {
+  double stamp_s = 0.0;
+  Eigen::Isometry3d T_W_C = Eigen::Isometry3d::Identity();
+};
+using Trajectory = std::vector<StampedPose>;
+
+// TUM format: "timestamp tx ty tz qx qy qz qw" per line, '#' comments. Throws carve::Error
+// naming the file and line on malformed input; the result is sorted by stamp.
+Trajectory readTumTrajectory(const std::filesystem::path& file);
+void writeTumTrajectory(const std::filesystem::path& file, const Trajectory& trajectory);
+
+// Index pairs (a, b) with |a.stamp - b.stamp| <= max_dt_s, matched one-to-one greedily by
+// smallest time difference (as the TUM benchmark's associate.py), sorted by a's stamp.
+std::vector<std::pair<std::size_t, std::size_t>> associate(const Trajectory& a, const Trajectory& b,
+                                                           double max_dt_s = 0.02);
+
+}  // namespace carve::eval
