@@ -28,7 +28,8 @@ TEST(EngineFactoryTest, GroundTruthEngineIsBuiltFromItsCorruptionString) {
 TEST(EngineFactoryTest, BadSpecsNameTheProblem) {
   EngineSpec spec;
   spec.kind = "magic";
-  EXPECT_NE(errorOf(spec).find("engine 'magic' is unknown; valid: network, groundtruth"), std::string::npos);
+  EXPECT_NE(errorOf(spec).find("engine 'magic' is unknown; valid: network, groundtruth"),
+            std::string::npos);
   spec.kind = "network";
   EXPECT_NE(errorOf(spec).find("needs weights"), std::string::npos);
   spec.weights = "/nonexistent/model.safetensors";

@@ -1,0 +1,40 @@
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include "carve_ros/core/geometry/pinhole_camera.h"
+#include "carve_ros/core/stream/metric_scale.h"
+
+namespace carve::stream {
+
+// One keyframe in the global frame, in the units of `scale` (metres when scale.metric).
+struct FrameOutput {
+  std::int64_t stamp_ns = 0;
+  std::int64_t index = 0;        // source sequence index
+  std::int64_t keyframe_id = 0;  // running keyframe number
+  int window_id = 0;             // the window this output was taken from
+  std::string name;
+
+  Eigen::Isometry3d T_W_C = Eigen::Isometry3d::Identity();  // camera (optical) -> global
+
+  geometry::PinholeCamera camera;           // of depth/confidence/mask/rgb below
+  geometry::PinholeCamera camera_network;   // at the network's resolution
+  geometry::PinholeCamera camera_original;  // the source image's (crop/resize undone)
+
+  cv::Mat depth;        // CV_32FC1; NaN where invalid (and where masked, if configured)
+  cv::Mat confidence;   // CV_32FC1 depth confidence (>= 1 for the network)
+  cv::Mat mask;         // CV_8UC1 255 = valid depth, confident and consistent
+  cv::Mat consistency;  // CV_8UC1 255 = point head agrees with unprojected depth
+  cv::Mat rgb;          // CV_8UC3 RGB at the depth's resolution (empty if not kept)
+
+  double confidence_threshold = 0.0;  // the absolute value applied to this frame
+  double consistent_fraction = 1.0;   // of valid depth pixels
+  double mean_confidence = 0.0;       // over valid depth pixels (best-confidence policy)
+  ScaleEstimate scale;                // the metric scale in force for this output
+};
+
+}  // namespace carve::stream

@@ -1,0 +1,70 @@
+#pragma once
+
+#include <array>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+#include "carve_ros/core/common/frame.h"
+#include "carve_ros/core/engine/window_prediction.h"
+#include "carve_ros/core/geometry/depth_consistency.h"
+#include "carve_ros/core/stream/frame_output.h"
+#include "carve_ros/core/stream/metric_scale.h"
+
+namespace carve::stream {
+
+enum class DepthResolution { kNetwork, kOriginal };
+enum class ConfidenceThreshold { kAbsolute, kPercentile };
+// {"network", "original"} and {"absolute", "percentile"}.
+const std::vector<std::pair<std::string, DepthResolution>>& depthResolutionNames();
+DepthResolution depthResolutionFromName(const std::string& name);
+const std::vector<std::pair<std::string, ConfidenceThreshold>>& confidenceThresholdNames();
+ConfidenceThreshold confidenceThresholdFromName(const std::string& name);
+
+struct FrameOutputConfig {
+  DepthResolution resolution = DepthResolution::kNetwork;
+  ConfidenceThreshold threshold_mode = ConfidenceThreshold::kPercentile;
+  double confidence_threshold = 10.0;  // absolute conf, or percentile in [0, 100) per frame
+  bool use_consistency = true;         // consistency enters the mask
+  geometry::DepthConsistencyConfig consistency;
+  bool mask_depth = true;  // write NaN into depth where the mask is 0
+  bool keep_rgb = true;
+
+  std::string validate() const;
+};
+
+// Turns one frame of an aligned window into a FrameOutput: global pose and depth in output
+// units, intrinsics at network and original resolution, confidence, masks. Not thread-safe: it
+// caches the resampling tables (one preprocessing is shared by a whole stream).
+class FrameOutputBuilder {
+ public:
+  using Config = FrameOutputConfig;
+  explicit FrameOutputBuilder(const Config& config);
+
+  // T_W_C: the frame's pose in chain units; depth_scale: chain units per window unit (the
+  // window's Sim(3) scale). Output units = chain units * scale.scale.
+  FrameOutput build(const Frame& frame, const engine::FramePrediction& prediction,
+                    const Eigen::Isometry3d& T_W_C, double depth_scale,
+                    const ScaleEstimate& scale) const;
+
+ private:
+  struct RemapTable {
+    std::array<double, 12> key{};
+    cv::Mat map_x, map_y;
+  };
+  // Tables mapping output pixels to source pixels, rebuilt when the key changes.
+  const RemapTable& table(RemapTable& cache, const std::array<double, 12>& key, int width,
+                          int height, bool to_network) const;
+
+  const Config config_;
+  mutable RemapTable to_network_;   // network pixel -> source image pixel (rgb)
+  mutable RemapTable to_original_;  // original pixel -> network pixel (depth, masks)
+};
+
+// Network-pixel camera -> the camera of the source image (undoes resize and crop/pad).
+geometry::PinholeCamera originalCamera(const geometry::PinholeCamera& network,
+                                       const engine::PreprocessInfo& preprocess);
+
+}  // namespace carve::stream

@@ -1,0 +1,261 @@
+#include "carve_ros/core/stream/frame_output_builder.h"
+
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include <opencv2/imgproc.hpp>
+
+#include "carve_ros/core/common/error.h"
+#include "carve_ros/core/geometry/rotation.h"
+#include "carve_ros/core/geometry/unprojection.h"
+#include "carve_ros/core/geometry/weighted_median.h"
+
+namespace carve::stream {
+
+namespace {
+
+template <typename E>
+E fromName(const std::vector<std::pair<std::string, E>>& names, const std::string& name,
+           const char* what) {
+  std::string valid;
+  for (const auto& [n, e] : names) {
+    if (n == name) return e;
+    valid += (valid.empty() ? "" : ", ") + n;
+  }
+  throw Error(std::string(what) + ": unknown name '" + name + "', expected one of: " + valid);
+}
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+// Resize factors of the preprocessing; identity when the prediction carries no info.
+struct Mapping {
+  double sx = 1.0, sy = 1.0, ox = 0.0, oy = 0.0;
+  int orig_w = 0, orig_h = 0;
+};
+
+Mapping mappingOf(const engine::PreprocessInfo& pre, int net_w, int net_h) {
+  Mapping m;
+  m.orig_w = pre.original_width > 0 ? pre.original_width : net_w;
+  m.orig_h = pre.original_height > 0 ? pre.original_height : net_h;
+  if (pre.original_width > 0 && pre.resized_width > 0) {
+    m.sx = static_cast<double>(pre.resized_width) / pre.original_width;
+    m.sy = static_cast<double>(pre.resized_height) / pre.original_height;
+    m.ox = pre.offset_x;
+    m.oy = pre.offset_y;
+  }
+  return m;
+}
+
+}  // namespace
+
+const std::vector<std::pair<std::string, DepthResolution>>& depthResolutionNames() {
+  static const std::vector<std::pair<std::string, DepthResolution>> kNames = {
+      {"network", DepthResolution::kNetwork}, {"original", DepthResolution::kOriginal}};
+  return kNames;
+}
+
+DepthResolution depthResolutionFromName(const std::string& name) {
+  return fromName(depthResolutionNames(), name, "depth resolution");
+}
+
+const std::vector<std::pair<std::string, ConfidenceThreshold>>& confidenceThresholdNames() {
+  static const std::vector<std::pair<std::string, ConfidenceThreshold>> kNames = {
+      {"absolute", ConfidenceThreshold::kAbsolute},
+      {"percentile", ConfidenceThreshold::kPercentile}};
+  return kNames;
+}
+
+ConfidenceThreshold confidenceThresholdFromName(const std::string& name) {
+  return fromName(confidenceThresholdNames(), name, "confidence threshold mode");
+}
+
+std::string FrameOutputConfig::validate() const {
+  std::ostringstream why;
+  if (threshold_mode == ConfidenceThreshold::kPercentile &&
+      !(confidence_threshold >= 0.0 && confidence_threshold < 100.0)) {
+    why << "confidence_threshold must be a percentile in [0, 100), got " << confidence_threshold
+        << "; ";
+  }
+  if (threshold_mode == ConfidenceThreshold::kAbsolute && !std::isfinite(confidence_threshold)) {
+    why << "confidence_threshold must be finite, got " << confidence_threshold << "; ";
+  }
+  if (const std::string err = consistency.validate(); !err.empty()) why << "consistency." << err;
+  return why.str();
+}
+
+geometry::PinholeCamera originalCamera(const geometry::PinholeCamera& network,
+                                       const engine::PreprocessInfo& pre) {
+  const Mapping m = mappingOf(pre, network.width, network.height);
+  // Network u = x * sx - ox  <=>  x = (u + ox) / sx.
+  return geometry::PinholeCamera{
+      network.fx / m.sx,          network.fy / m.sy, (network.cx + m.ox) / m.sx,
+      (network.cy + m.oy) / m.sy, m.orig_w,          m.orig_h};
+}
+
+const FrameOutputBuilder::RemapTable& FrameOutputBuilder::table(RemapTable& cache,
+                                                                const std::array<double, 12>& key,
+                                                                int width, int height,
+                                                                bool to_network) const {
+  if (!cache.map_x.empty() && cache.key == key) return cache;
+  // key[0..3] = (sx, sy, ox, oy) of the mapping: to the source image x = (u + ox) / sx, to the
+  // network u = x * sx - ox.
+  cache.key = key;
+  cache.map_x.create(height, width, CV_32FC1);
+  cache.map_y.create(height, width, CV_32FC1);
+  for (int v = 0; v < height; ++v) {
+    float* mx = cache.map_x.ptr<float>(v);
+    float* my = cache.map_y.ptr<float>(v);
+    for (int u = 0; u < width; ++u) {
+      mx[u] = static_cast<float>(to_network ? (u + key[2]) / key[0] : u * key[0] - key[2]);
+      my[u] = static_cast<float>(to_network ? (v + key[3]) / key[1] : v * key[1] - key[3]);
+    }
+  }
+  return cache;
+}
+
+FrameOutputBuilder::FrameOutputBuilder(const Config& config) : config_(config) {
+  if (const std::string err = config_.validate(); !err.empty()) {
+    throw Error("FrameOutputConfig: " + err);
+  }
+}
+
+FrameOutput FrameOutputBuilder::build(const Frame& frame, const engine::FramePrediction& p,
+                                      const Eigen::Isometry3d& T_W_C, double depth_scale,
+                                      const ScaleEstimate& scale) const {
+  if (p.depth.type() != CV_32FC1 || p.depth_conf.type() != CV_32FC1 ||
+      p.depth.size() != p.depth_conf.size()) {
+    std::ostringstream why;
+    why << "FrameOutputBuilder: frame " << frame.name
+        << ": expected CV_32FC1 depth and confidence of one size, got types " << p.depth.type()
+        << "/" << p.depth_conf.type();
+    throw Error(why.str());
+  }
+  FrameOutput out;
+  out.stamp_ns = frame.stamp_ns;
+  out.index = frame.index;
+  out.name = frame.name;
+  out.scale = scale;
+  out.T_W_C = T_W_C;
+  out.T_W_C.translation() *= scale.scale;
+  out.camera_network = p.camera;
+  out.camera_original = originalCamera(p.camera, p.preprocess);
+
+  // Masks at network resolution.
+  const cv::Mat& conf = p.depth_conf;
+  std::vector<double> values;
+  values.reserve(conf.total() / 4 + 1);
+  double conf_sum = 0.0;
+  int n_valid = 0;
+  for (int v = 0; v < conf.rows; ++v) {
+    const float* d = p.depth.ptr<float>(v);
+    const float* c = conf.ptr<float>(v);
+    for (int u = 0; u < conf.cols; ++u) {
+      if (!geometry::validDepth(d[u]) || !std::isfinite(c[u])) continue;
+      conf_sum += c[u];
+      ++n_valid;
+      if (((u | v) & 1) == 0) values.push_back(c[u]);  // a quarter is plenty for a percentile
+    }
+  }
+  out.mean_confidence = n_valid > 0 ? conf_sum / n_valid : 0.0;
+  out.confidence_threshold =
+      config_.threshold_mode == ConfidenceThreshold::kAbsolute
+          ? config_.confidence_threshold
+          : (config_.confidence_threshold <= 0.0 || values.empty()
+                 ? -std::numeric_limits<double>::infinity()
+                 : geometry::percentile(std::move(values), config_.confidence_threshold));
+  cv::Mat consistency(p.depth.size(), CV_8UC1, cv::Scalar(255));
+  if (!p.world_points.empty() && p.world_points.size() == p.depth.size() && p.camera.valid()) {
+    consistency = geometry::depthPointConsistency(p.depth, p.camera,
+                                                  geometry::poseFromCameraFromWorld(p.T_C_W),
+                                                  p.world_points, config_.consistency);
+  }
+  cv::Mat mask(p.depth.size(), CV_8UC1, cv::Scalar(0));
+  cv::Mat depth(p.depth.size(), CV_32FC1);
+  const float thr = static_cast<float>(out.confidence_threshold);
+  const float to_output = static_cast<float>(depth_scale * scale.scale);
+  int n_consistent = 0;
+  for (int v = 0; v < depth.rows; ++v) {
+    const float* d = p.depth.ptr<float>(v);
+    const float* c = conf.ptr<float>(v);
+    const std::uint8_t* k = consistency.ptr<std::uint8_t>(v);
+    std::uint8_t* m = mask.ptr<std::uint8_t>(v);
+    float* o = depth.ptr<float>(v);
+    for (int u = 0; u < depth.cols; ++u) {
+      const bool valid = geometry::validDepth(d[u]);
+      if (valid && k[u]) ++n_consistent;
+      const bool keep = valid && c[u] >= thr && (!config_.use_consistency || k[u]);
+      m[u] = keep ? 255 : 0;
+      o[u] = valid && (keep || !config_.mask_depth) ? d[u] * to_output : kNaN;
+    }
+  }
+  out.consistent_fraction = n_valid > 0 ? static_cast<double>(n_consistent) / n_valid : 1.0;
+
+  if (config_.resolution == DepthResolution::kNetwork) {
+    out.camera = out.camera_network;
+    out.depth = depth;
+    out.confidence = conf;  // shared with the prediction, which nothing mutates
+    out.mask = mask;
+    out.consistency = consistency;
+    if (config_.keep_rgb && !frame.rgb.empty()) {
+      // Sample the source image at the network pixels (undo crop/resize).
+      const Mapping mp = mappingOf(p.preprocess, depth.cols, depth.rows);
+      const double fx = static_cast<double>(frame.rgb.cols) / mp.orig_w;
+      const double fy = static_cast<double>(frame.rgb.rows) / mp.orig_h;
+      const std::array<double, 12> key = {mp.sx / fx,
+                                          mp.sy / fy,
+                                          mp.ox,
+                                          mp.oy,
+                                          static_cast<double>(depth.cols),
+                                          static_cast<double>(depth.rows),
+                                          1,
+                                          0,
+                                          0,
+                                          0,
+                                          0,
+                                          0};
+      const RemapTable& t = table(to_network_, key, depth.cols, depth.rows, true);
+      const cv::Mat& map_x = t.map_x;
+      const cv::Mat& map_y = t.map_y;
+      cv::remap(frame.rgb, out.rgb, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+                cv::Scalar(255, 255, 255));
+    }
+    return out;
+  }
+
+  // Original resolution: nearest-neighbour (no depth blending across edges).
+  out.camera = out.camera_original;
+  const Mapping mp = mappingOf(p.preprocess, depth.cols, depth.rows);
+  const std::array<double, 12> key = {mp.sx,
+                                      mp.sy,
+                                      mp.ox,
+                                      mp.oy,
+                                      static_cast<double>(mp.orig_w),
+                                      static_cast<double>(mp.orig_h),
+                                      0,
+                                      0,
+                                      0,
+                                      0,
+                                      0,
+                                      0};
+  const RemapTable& t = table(to_original_, key, mp.orig_w, mp.orig_h, false);
+  const cv::Mat& map_x = t.map_x;
+  const cv::Mat& map_y = t.map_y;
+  cv::remap(depth, out.depth, map_x, map_y, cv::INTER_NEAREST, cv::BORDER_CONSTANT,
+            cv::Scalar(kNaN));
+  cv::remap(conf, out.confidence, map_x, map_y, cv::INTER_NEAREST, cv::BORDER_CONSTANT,
+            cv::Scalar(0));
+  cv::remap(mask, out.mask, map_x, map_y, cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::remap(consistency, out.consistency, map_x, map_y, cv::INTER_NEAREST, cv::BORDER_CONSTANT,
+            cv::Scalar(0));
+  if (config_.keep_rgb && !frame.rgb.empty()) {
+    if (frame.rgb.cols == mp.orig_w && frame.rgb.rows == mp.orig_h) {
+      out.rgb = frame.rgb;
+    } else {
+      cv::resize(frame.rgb, out.rgb, cv::Size(mp.orig_w, mp.orig_h), 0, 0, cv::INTER_LINEAR);
+    }
+  }
+  return out;
+}
+
+}  // namespace carve::stream

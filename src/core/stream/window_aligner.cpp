@@ -1,0 +1,331 @@
+#include "carve_ros/core/stream/window_aligner.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "carve_ros/core/common/error.h"
+#include "carve_ros/core/geometry/robust_sim3.h"
+#include "carve_ros/core/geometry/rotation.h"
+#include "carve_ros/core/geometry/unprojection.h"
+#include "carve_ros/core/geometry/weighted_median.h"
+
+namespace carve::stream {
+
+const std::vector<std::pair<std::string, AlignMethod>>& alignMethodNames() {
+  static const std::vector<std::pair<std::string, AlignMethod>> kNames = {
+      {"median_scale_points", AlignMethod::kMedianScalePoints},
+      {"median_scale_poses", AlignMethod::kMedianScalePoses},
+      {"sim3_umeyama_irls", AlignMethod::kSim3UmeyamaIrls}};
+  return kNames;
+}
+
+AlignMethod alignMethodFromName(const std::string& name) {
+  std::string valid;
+  for (const auto& [n, m] : alignMethodNames()) {
+    if (n == name) return m;
+    valid += (valid.empty() ? "" : ", ") + n;
+  }
+  throw Error("alignment method: unknown name '" + name + "', expected one of: " + valid);
+}
+
+std::string alignMethodName(AlignMethod method) {
+  for (const auto& [n, m] : alignMethodNames()) {
+    if (m == method) return n;
+  }
+  return "unknown";
+}
+
+std::string WindowAlignerConfig::validate() const {
+  std::ostringstream why;
+  if (irls_iterations < 1) why << "irls_iterations must be >= 1, got " << irls_iterations << "; ";
+  if (!(loss_scale_k > 0.0)) why << "loss_scale_k must be > 0, got " << loss_scale_k << "; ";
+  if (!(min_relative_confidence >= 0.0)) {
+    why << "min_relative_confidence must be >= 0, got " << min_relative_confidence << "; ";
+  }
+  if (!(inlier_relative_depth > 0.0)) {
+    why << "inlier_relative_depth must be > 0, got " << inlier_relative_depth << "; ";
+  }
+  if (pixel_stride < 1) why << "pixel_stride must be >= 1, got " << pixel_stride << "; ";
+  if (min_inliers < 3) why << "min_inliers must be >= 3, got " << min_inliers << "; ";
+  if (!(min_inlier_fraction >= 0.0 && min_inlier_fraction <= 1.0)) {
+    why << "min_inlier_fraction must be in [0, 1], got " << min_inlier_fraction << "; ";
+  }
+  if (!(max_relative_residual > 0.0)) {
+    why << "max_relative_residual must be > 0, got " << max_relative_residual << "; ";
+  }
+  if (!(max_scale_jump >= 1.0))
+    why << "max_scale_jump must be >= 1, got " << max_scale_jump << "; ";
+  if (!(max_pose_rotation_deg > 0.0)) {
+    why << "max_pose_rotation_deg must be > 0, got " << max_pose_rotation_deg << "; ";
+  }
+  if (!(max_pose_translation_rel > 0.0)) {
+    why << "max_pose_translation_rel must be > 0, got " << max_pose_translation_rel << "; ";
+  }
+  return why.str();
+}
+
+namespace {
+
+double medianConfidence(const cv::Mat& conf, const cv::Mat& depth, int stride) {
+  std::vector<double> values;
+  values.reserve(static_cast<std::size_t>(conf.total() / (stride * stride) + 1));
+  for (int v = 0; v < conf.rows; v += stride) {
+    const float* c = conf.ptr<float>(v);
+    const float* d = depth.ptr<float>(v);
+    for (int u = 0; u < conf.cols; u += stride) {
+      if (geometry::validDepth(d[u]) && std::isfinite(c[u])) values.push_back(c[u]);
+    }
+  }
+  return geometry::median(std::move(values));
+}
+
+struct Correspondences {
+  std::vector<Eigen::Vector3d> src;  // window frame
+  std::vector<Eigen::Vector3d> dst;  // global frame
+  std::vector<double> weight;
+  std::vector<double> ratio;  // global depth / window depth
+  std::vector<double> depth_global;
+};
+
+void checkFrame(const AnchorFrame& a, const engine::FramePrediction& p, std::size_t i) {
+  const auto bad = [&](const std::string& what) {
+    std::ostringstream why;
+    why << "WindowAligner: shared frame " << i << " (keyframe " << a.keyframe_id << "): " << what;
+    throw Error(why.str());
+  };
+  if (a.depth.type() != CV_32FC1 || p.depth.type() != CV_32FC1) bad("depth maps must be CV_32FC1");
+  if (a.depth.size() != p.depth.size()) {
+    std::ostringstream s;
+    s << "expected the window's depth at the anchor's size " << a.depth.cols << "x" << a.depth.rows
+      << ", got " << p.depth.cols << "x" << p.depth.rows;
+    bad(s.str());
+  }
+  if (a.confidence.size() != a.depth.size() || p.depth_conf.size() != p.depth.size() ||
+      a.confidence.type() != CV_32FC1 || p.depth_conf.type() != CV_32FC1) {
+    bad("confidence maps must be CV_32FC1 of the depth's size");
+  }
+  if (!a.camera.valid()) bad("the anchor's camera is not valid");
+}
+
+Correspondences collect(const std::vector<AnchorFrame>& anchors,
+                        const std::vector<engine::FramePrediction>& shared,
+                        const WindowAlignerConfig& config) {
+  Correspondences c;
+  const int stride = config.pixel_stride;
+  for (std::size_t j = 0; j < anchors.size(); ++j) {
+    const AnchorFrame& a = anchors[j];
+    const engine::FramePrediction& p = shared[j];
+    checkFrame(a, p, j);
+    const double min_a =
+        config.min_relative_confidence * medianConfidence(a.confidence, a.depth, stride);
+    const double min_p =
+        config.min_relative_confidence * medianConfidence(p.depth_conf, p.depth, stride);
+    const Eigen::Isometry3d T_L_C = geometry::poseFromCameraFromWorld(p.T_C_W);
+    for (int v = 0; v < a.depth.rows; v += stride) {
+      const float* da = a.depth.ptr<float>(v);
+      const float* dp = p.depth.ptr<float>(v);
+      const float* ca = a.confidence.ptr<float>(v);
+      const float* cp = p.depth_conf.ptr<float>(v);
+      for (int u = 0; u < a.depth.cols; u += stride) {
+        if (!geometry::validDepth(da[u]) || !geometry::validDepth(dp[u])) continue;
+        if (!(ca[u] > min_a) || !(cp[u] > min_p)) continue;
+        // The same ray (the anchor's intrinsics) for both windows: each window's own FoV
+        // estimate differs by a few percent, which would otherwise bend the scale.
+        const Eigen::Vector3d ray = a.camera.ray(u, v);
+        c.dst.push_back(a.T_W_C * (static_cast<double>(da[u]) * ray));
+        c.src.push_back(T_L_C * (static_cast<double>(dp[u]) * ray));
+        c.weight.push_back(std::sqrt(static_cast<double>(ca[u]) * cp[u]));
+        c.ratio.push_back(static_cast<double>(da[u]) / dp[u]);
+        c.depth_global.push_back(da[u]);
+      }
+    }
+  }
+  return c;
+}
+
+// S_W_L from the shared frames' poses under a given scale: per frame R = R_W_C R_L_C^T,
+// t = t_W_C - s R t_L_C, averaged.
+geometry::Sim3 fromPoses(const std::vector<AnchorFrame>& anchors,
+                         const std::vector<engine::FramePrediction>& shared, double scale) {
+  std::vector<Eigen::Matrix3d> rotations;
+  const std::vector<double> ones(anchors.size(), 1.0);
+  for (std::size_t j = 0; j < anchors.size(); ++j) {
+    const Eigen::Isometry3d T_L_C = geometry::poseFromCameraFromWorld(shared[j].T_C_W);
+    rotations.push_back(anchors[j].T_W_C.linear() * T_L_C.linear().transpose());
+  }
+  geometry::Sim3 S;
+  S.scale = scale;
+  S.R = geometry::averageRotations(rotations, ones);
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  for (std::size_t j = 0; j < anchors.size(); ++j) {
+    const Eigen::Isometry3d T_L_C = geometry::poseFromCameraFromWorld(shared[j].T_C_W);
+    t += anchors[j].T_W_C.translation() - scale * (S.R * T_L_C.translation());
+  }
+  S.t = t / static_cast<double>(anchors.size());
+  return S;
+}
+
+// Residual statistics of a transform that is kept as it is.
+geometry::RobustSim3Result scoreOnly(const Eigen::Matrix3Xd& src, const Eigen::Matrix3Xd& dst,
+                                     const Eigen::VectorXd& prior, const geometry::Sim3& S,
+                                     double inlier_k) {
+  geometry::RobustSim3Result fit;
+  fit.ok = true;
+  fit.transform = S;
+  const Eigen::Index n = src.cols();
+  fit.residuals.resize(n);
+  std::vector<double> r;
+  r.reserve(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    fit.residuals[i] = (dst.col(i) - S.apply(src.col(i))).norm();
+    if (prior[i] > 0.0) r.push_back(fit.residuals[i]);
+  }
+  fit.sigma = std::max(1.4826 * geometry::median(std::move(r)), 1e-300);
+  double sum_sq = 0.0;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (prior[i] > 0.0 && fit.residuals[i] <= inlier_k * fit.sigma) {
+      ++fit.inliers;
+      sum_sq += fit.residuals[i] * fit.residuals[i];
+    }
+  }
+  fit.inlier_rms = fit.inliers > 0 ? std::sqrt(sum_sq / fit.inliers) : 0.0;
+  return fit;
+}
+
+}  // namespace
+
+WindowAligner::WindowAligner(const Config& config) : config_(config) {
+  if (const std::string err = config_.validate(); !err.empty()) {
+    throw Error("WindowAlignerConfig: " + err);
+  }
+}
+
+AlignmentReport WindowAligner::align(const std::vector<AnchorFrame>& anchors,
+                                     const std::vector<engine::FramePrediction>& shared,
+                                     std::optional<double> previous_scale) const {
+  if (anchors.size() != shared.size()) {
+    std::ostringstream why;
+    why << "WindowAligner: expected one anchor per shared frame, got " << anchors.size()
+        << " anchors and " << shared.size() << " frames";
+    throw Error(why.str());
+  }
+  AlignmentReport report;
+  report.method = config_.method;
+  report.shared_frames = static_cast<int>(anchors.size());
+  if (anchors.empty()) {
+    report.reason = "no shared frames";
+    return report;
+  }
+  const Correspondences c = collect(anchors, shared, config_);
+  const int n = static_cast<int>(c.src.size());
+  report.correspondences = n;
+  if (n < config_.min_inliers) {
+    report.reason = "too few correspondences: " + std::to_string(n) + " < " +
+                    std::to_string(config_.min_inliers);
+    return report;
+  }
+  Eigen::Matrix3Xd src(3, n), dst(3, n);
+  Eigen::VectorXd prior(n);
+  for (int i = 0; i < n; ++i) {
+    src.col(i) = c.src[i];
+    dst.col(i) = c.dst[i];
+    prior[i] = c.weight[i];
+  }
+  const double median_depth = geometry::median(c.depth_global);
+  const double s0 = geometry::weightedMedian(c.ratio, c.weight);
+  if (!(s0 > 0.0) || !std::isfinite(s0)) {
+    report.reason = "no valid depth ratio";
+    return report;
+  }
+  const geometry::Sim3 initial = fromPoses(anchors, shared, s0);
+
+  geometry::RobustSim3Config robust;
+  robust.loss = config_.loss;
+  robust.max_iterations = config_.irls_iterations;
+  robust.loss_scale_k = config_.loss_scale_k;
+  geometry::RobustSim3Result fit;
+  switch (config_.method) {
+    case AlignMethod::kMedianScalePoints: {
+      robust.mode = geometry::UmeyamaMode::kFixedScale;
+      fit = geometry::robustUmeyama(src, dst, prior, initial, robust);
+      if (fit.ok) {
+        // Re-take the median ratio over the inliers only, then settle R, t under it.
+        std::vector<double> w(n);
+        for (int i = 0; i < n; ++i) {
+          const double r = (dst.col(i) - fit.transform.apply(src.col(i))).norm();
+          w[i] = r <= config_.inlier_relative_depth * c.depth_global[i] ? c.weight[i] : 0.0;
+        }
+        const double s1 = geometry::weightedMedian(c.ratio, w);
+        if (s1 > 0.0 && std::isfinite(s1)) {
+          geometry::Sim3 start = fit.transform;
+          start.scale = s1;
+          const auto refit = geometry::robustUmeyama(src, dst, prior, start, robust);
+          if (refit.ok) fit = refit;
+        }
+      }
+      break;
+    }
+    case AlignMethod::kMedianScalePoses:
+      fit = scoreOnly(src, dst, prior, initial, robust.inlier_k);
+      break;
+    case AlignMethod::kSim3UmeyamaIrls:
+      robust.mode = geometry::UmeyamaMode::kSim3;
+      fit = geometry::robustUmeyama(src, dst, prior, initial, robust);
+      break;
+  }
+  if (!fit.ok) {
+    report.reason = "degenerate correspondences (closed form failed)";
+    return report;
+  }
+  report.S_W_L = fit.transform;
+  double sum_sq = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const double r = (dst.col(i) - fit.transform.apply(src.col(i))).norm();
+    if (r <= config_.inlier_relative_depth * c.depth_global[i]) {
+      ++report.inliers;
+      sum_sq += r * r;
+    }
+  }
+  report.inlier_fraction = static_cast<double>(report.inliers) / n;
+  report.residual = report.inliers > 0 ? std::sqrt(sum_sq / report.inliers) : 0.0;
+  report.relative_residual = report.residual / median_depth;
+  if (previous_scale && *previous_scale > 0.0) {
+    report.scale_jump = fit.transform.scale / *previous_scale;
+  }
+  for (std::size_t j = 0; j < anchors.size(); ++j) {
+    const Eigen::Isometry3d T_W_C =
+        fit.transform.applyToPose(geometry::poseFromCameraFromWorld(shared[j].T_C_W));
+    report.pose_rotation_deg = std::max(
+        report.pose_rotation_deg,
+        geometry::rotationDistance(T_W_C.linear(), anchors[j].T_W_C.linear()) * 180.0 / M_PI);
+    report.pose_translation_rel =
+        std::max(report.pose_translation_rel,
+                 (T_W_C.translation() - anchors[j].T_W_C.translation()).norm() / median_depth);
+  }
+
+  std::ostringstream why;
+  if (report.inliers < config_.min_inliers) {
+    why << "too few inliers: " << report.inliers << " < " << config_.min_inliers;
+  } else if (report.inlier_fraction < config_.min_inlier_fraction) {
+    why << "inlier fraction " << report.inlier_fraction << " < " << config_.min_inlier_fraction;
+  } else if (report.relative_residual > config_.max_relative_residual) {
+    why << "relative residual " << report.relative_residual << " > "
+        << config_.max_relative_residual;
+  } else if (report.scale_jump > config_.max_scale_jump ||
+             report.scale_jump < 1.0 / config_.max_scale_jump) {
+    why << "scale jump " << report.scale_jump << " outside [1/" << config_.max_scale_jump << ", "
+        << config_.max_scale_jump << "]";
+  } else if (report.pose_rotation_deg > config_.max_pose_rotation_deg) {
+    why << "shared-frame rotation disagreement " << report.pose_rotation_deg << " deg > "
+        << config_.max_pose_rotation_deg;
+  } else if (report.pose_translation_rel > config_.max_pose_translation_rel) {
+    why << "shared-frame translation disagreement " << report.pose_translation_rel << " > "
+        << config_.max_pose_translation_rel << " of the median depth";
+  }
+  report.reason = why.str();
+  report.ok = report.reason.empty();
+  return report;
+}
+
+}  // namespace carve::stream

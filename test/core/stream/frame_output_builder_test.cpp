@@ -1,0 +1,87 @@
+#include "carve_ros/core/stream/frame_output_builder.h"
+
+#include <gtest/gtest.h>
+
+#include "carve_ros/core/common/error.h"
+#include "carve_ros/core/geometry/unprojection.h"
+
+namespace carve::stream {
+namespace {
+
+// 640x480 source -> resize to 518x389 (scale 0.809) -> crop rows to 518x378 (offset 5.5 px).
+engine::FramePrediction croppedPrediction() {
+  engine::FramePrediction p;
+  p.preprocess = {640, 480, 518, 389, 518, 378, 0.0, 5.5};
+  const double s = 518.0 / 640.0;
+  const geometry::PinholeCamera original{585, 585, 320, 240, 640, 480};
+  p.camera = geometry::PinholeCamera{
+      585 * s, 585 * (389.0 / 480.0), 320 * s, 240 * (389.0 / 480.0) - 5.5, 518, 378};
+  p.depth = cv::Mat(378, 518, CV_32FC1, cv::Scalar(2.0f));
+  p.depth.at<float>(100, 200) = 3.0f;
+  p.depth_conf = cv::Mat(378, 518, CV_32FC1, cv::Scalar(2.0f));
+  p.depth_conf(cv::Rect(0, 0, 518, 38)).setTo(1.0f);  // the least confident tenth
+  p.T_C_W.leftCols<3>().setIdentity();
+  p.world_points = geometry::unprojectDepth(p.depth, p.camera);
+  p.world_points.at<cv::Vec3f>(300, 300)[2] += 1.0f;  // point head disagrees here
+  (void)original;
+  return p;
+}
+
+TEST(FrameOutputBuilder, NetworkResolutionMasksAndScales) {
+  FrameOutputConfig config;
+  config.confidence_threshold = 15.0;  // percentile: the conf-1 band (10%) is below it
+  const FrameOutputBuilder builder(config);
+  Frame frame;
+  frame.rgb = cv::Mat(480, 640, CV_8UC3, cv::Scalar(10, 20, 30));
+  ScaleEstimate scale;
+  scale.mode = ScaleMode::kFixed;
+  scale.scale = 2.0;
+  scale.metric = true;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation() = Eigen::Vector3d(1, 2, 3);
+  const FrameOutput out = builder.build(frame, croppedPrediction(), T, 0.5, scale);
+  EXPECT_EQ(out.depth.size(), cv::Size(518, 378));
+  EXPECT_FLOAT_EQ(out.depth.at<float>(200, 10), 2.0f * 0.5f * 2.0f);
+  EXPECT_LT((out.T_W_C.translation() - Eigen::Vector3d(2, 4, 6)).norm(), 1e-12);
+  EXPECT_EQ(out.mask.at<std::uint8_t>(300, 300), 0);
+  EXPECT_EQ(out.consistency.at<std::uint8_t>(300, 300), 0);
+  EXPECT_TRUE(std::isnan(out.depth.at<float>(300, 300)));
+  EXPECT_EQ(out.mask.at<std::uint8_t>(10, 10), 0);  // low confidence
+  EXPECT_EQ(out.mask.at<std::uint8_t>(200, 10), 255);
+  EXPECT_EQ(out.rgb.size(), cv::Size(518, 378));
+  EXPECT_EQ(out.rgb.at<cv::Vec3b>(100, 100), cv::Vec3b(10, 20, 30));
+  EXPECT_EQ(out.scale.mode, ScaleMode::kFixed);
+}
+
+TEST(FrameOutputBuilder, OriginalResolutionUndoesCropAndResize) {
+  FrameOutputConfig config;
+  config.resolution = DepthResolution::kOriginal;
+  config.confidence_threshold = 0.0;
+  const FrameOutputBuilder builder(config);
+  const auto p = croppedPrediction();
+  const FrameOutput out = builder.build(Frame{}, p, Eigen::Isometry3d::Identity(), 1.0, {});
+  EXPECT_EQ(out.depth.size(), cv::Size(640, 480));
+  EXPECT_EQ(out.camera.width, 640);
+  EXPECT_NEAR(out.camera.fx, 585.0, 1e-9);
+  EXPECT_NEAR(out.camera.fy, 585.0, 1e-9);
+  EXPECT_NEAR(out.camera.cx, 320.0, 1e-9);
+  EXPECT_NEAR(out.camera.cy, 240.0, 1e-9);
+  // Network pixel (200, 100) <- original ((200) / s, (100 + 5.5) / sy).
+  const int x = static_cast<int>(std::lround(200 / (518.0 / 640.0)));
+  const int y = static_cast<int>(std::lround((100 + 5.5) / (389.0 / 480.0)));
+  EXPECT_FLOAT_EQ(out.depth.at<float>(y, x), 3.0f);
+  // Rows outside the crop have no depth.
+  EXPECT_TRUE(std::isnan(out.depth.at<float>(1, 320)));
+  EXPECT_TRUE(std::isnan(out.depth.at<float>(479, 320)));
+}
+
+TEST(FrameOutputBuilder, RejectsBadConfig) {
+  FrameOutputConfig config;
+  config.confidence_threshold = 100.0;
+  EXPECT_THROW(FrameOutputBuilder{config}, Error);
+  EXPECT_EQ(depthResolutionFromName("original"), DepthResolution::kOriginal);
+  EXPECT_THROW(confidenceThresholdFromName("median"), Error);
+}
+
+}  // namespace
+}  // namespace carve::stream

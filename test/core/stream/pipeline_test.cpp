@@ -1,0 +1,274 @@
+#include "carve_ros/core/stream/pipeline.h"
+
+#include <functional>
+#include <iostream>
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "ate.h"
+#include "carve_ros/core/common/error.h"
+#include "synthetic_scene.h"
+
+namespace carve::stream {
+namespace {
+
+using testing::Corruption;
+using testing::SyntheticEngine;
+using testing::SyntheticScene;
+
+PipelineConfig smallConfig() {
+  PipelineConfig config;
+  config.keyframes.min_disparity_px = 0.0;  // every frame is a keyframe
+  config.windows = {8, 3};
+  config.output.confidence_threshold = 0.0;
+  config.alignment.pixel_stride = 2;  // 128x96 test images: keep ~3k pairs per frame
+  return config;
+}
+
+struct StreamRun {
+  std::vector<WindowResult> results;
+  std::vector<FrameOutput> outputs;
+};
+
+StreamRun runAll(Pipeline& pipeline, const SyntheticScene& scene, int frames,
+                 const std::function<void(Frame&)>& decorate = {}) {
+  StreamRun run;
+  const auto take = [&run](std::vector<WindowResult> rs) {
+    for (auto& r : rs) {
+      for (auto& f : r.frames) run.outputs.push_back(f);
+      run.results.push_back(std::move(r));
+    }
+  };
+  for (int k = 0; k < frames; ++k) {
+    Frame f = scene.frame(k);
+    if (decorate) decorate(f);
+    take(pipeline.push(std::move(f)));
+  }
+  take(pipeline.flush());
+  return run;
+}
+
+double ateOf(const std::vector<FrameOutput>& outputs, const SyntheticScene& scene, bool with_scale,
+             double* scale = nullptr) {
+  std::vector<Eigen::Vector3d> est, gt;
+  for (const auto& o : outputs) {
+    est.push_back(o.T_W_C.translation());
+    gt.push_back(scene.pose(static_cast<int>(o.index)).translation());
+  }
+  return testing::ateRmse(est, gt, with_scale, scale);
+}
+
+class Policies : public ::testing::TestWithParam<OverlapPolicy> {};
+
+TEST_P(Policies, ChainingExactWindowsRecoversThePoses) {
+  SyntheticScene scene;
+  SyntheticEngine engine(scene, Corruption{}, 1);
+  PipelineConfig config = smallConfig();
+  config.overlap_policy = GetParam();
+  Pipeline pipeline(config, engine);
+  const int frames = 40;  // windows [0,8) [5,13) ... and a flushed tail
+  const StreamRun run = runAll(pipeline, scene, frames);
+  // Every frame exactly once, in order.
+  ASSERT_EQ(static_cast<int>(run.outputs.size()), frames);
+  std::vector<std::int64_t> seen;
+  for (const auto& o : run.outputs) seen.push_back(o.index);
+  std::sort(seen.begin(), seen.end());
+  for (int k = 0; k < frames; ++k) EXPECT_EQ(seen[k], k);
+  for (const auto& r : run.results) EXPECT_FALSE(r.rejected) << r.reason;
+  EXPECT_LT(ateOf(run.outputs, scene, true), 1e-5);
+  // Relative rotations too (the global frame is window 0's arbitrary frame).
+  const Eigen::Matrix3d R0 = run.outputs.front().T_W_C.linear();
+  const Eigen::Matrix3d G0 = scene.pose(0).linear();
+  for (const auto& o : run.outputs) {
+    const Eigen::Matrix3d rel_est = R0.transpose() * o.T_W_C.linear();
+    const Eigen::Matrix3d rel_gt = G0.transpose() * scene.pose(static_cast<int>(o.index)).linear();
+    EXPECT_LT(geometry::rotationDistance(rel_est, rel_gt), 1e-5);
+  }
+  const PipelineStats stats = pipeline.stats();
+  EXPECT_EQ(stats.frames_in, static_cast<std::uint64_t>(frames));
+  EXPECT_EQ(stats.keyframes, static_cast<std::uint64_t>(frames));
+  EXPECT_EQ(stats.windows, 8u);  // 1 + (40-8)/5 = 7 full windows + tail
+  EXPECT_EQ(stats.windows_rejected, 0u);
+  EXPECT_EQ(stats.frames_output, static_cast<std::uint64_t>(frames));
+  EXPECT_EQ(pipeline.trajectory().size(), static_cast<std::size_t>(frames));
+}
+
+INSTANTIATE_TEST_SUITE_P(All, Policies,
+                         ::testing::Values(OverlapPolicy::kFirst, OverlapPolicy::kLatest,
+                                           OverlapPolicy::kBestConfidence),
+                         [](const auto& info) { return overlapPolicyName(info.param); });
+
+class ChainMethods : public ::testing::TestWithParam<AlignMethod> {};
+
+TEST_P(ChainMethods, NoisyWindowsWithOutliersChainWithSmallDrift) {
+  SyntheticScene scene;
+  Corruption c;
+  c.depth_noise = 0.02;
+  c.outlier_fraction = 0.3;
+  c.trans_noise = 0.01;
+  c.rot_noise_deg = 0.5;
+  c.fov_error = 0.03;
+  SyntheticEngine engine(scene, c, 7);
+  PipelineConfig config = smallConfig();
+  config.alignment.method = GetParam();
+  Pipeline pipeline(config, engine);
+  const StreamRun run = runAll(pipeline, scene, 60);
+  for (const auto& r : run.results) EXPECT_FALSE(r.rejected) << r.reason;
+  ASSERT_EQ(run.outputs.size(), 60u);
+  // The path spans ~3.5 m; 0.5 deg / 1 cm per-frame noise over 11 links.
+  const double ate = ateOf(run.outputs, scene, true);
+  std::cout << alignMethodName(GetParam()) << " ATE " << ate << " m\n";
+  // The classic Sim(3)-Umeyama recipe drifts more (its scale is biased by depth noise).
+  EXPECT_LT(ate, GetParam() == AlignMethod::kSim3UmeyamaIrls ? 0.1 : 0.03);
+  for (const auto& r : run.results) {
+    if (r.first_in_chain) continue;
+    EXPECT_GT(r.alignment.inliers, 0);
+    EXPECT_GT(r.alignment.residual, 0.0);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(All, ChainMethods,
+                         ::testing::Values(AlignMethod::kMedianScalePoints,
+                                           AlignMethod::kMedianScalePoses,
+                                           AlignMethod::kSim3UmeyamaIrls),
+                         [](const auto& info) { return alignMethodName(info.param); });
+
+// An engine that returns garbage for one window: that window is rejected and the chain goes
+// on from the frames it shared.
+class FlakyEngine : public WindowEngine {
+ public:
+  FlakyEngine(const SyntheticScene& scene, int bad_call) : inner_(scene, {}, 3), bad_(bad_call) {}
+  engine::WindowPrediction predict(const std::vector<Frame>& frames) override {
+    auto pred = inner_.predict(frames);
+    if (call_++ == bad_) {
+      for (auto& f : pred.frames) {
+        cv::randu(f.depth, cv::Scalar(0.1), cv::Scalar(10.0));
+      }
+    }
+    return pred;
+  }
+  std::string name() const override { return "flaky"; }
+
+ private:
+  SyntheticEngine inner_;
+  int bad_;
+  int call_ = 0;
+};
+
+TEST(Pipeline, RejectsAnImplausibleWindowAndKeepsTheChain) {
+  SyntheticScene scene;
+  FlakyEngine engine(scene, 2);
+  Pipeline pipeline(smallConfig(), engine);
+  const StreamRun run = runAll(pipeline, scene, 40);
+  int rejected = 0;
+  for (const auto& r : run.results) {
+    if (!r.rejected) continue;
+    ++rejected;
+    EXPECT_EQ(r.window_id, 2);
+    EXPECT_NE(r.reason.find("alignment"), std::string::npos) << r.reason;
+    EXPECT_TRUE(r.frames.empty());
+  }
+  EXPECT_EQ(rejected, 1);
+  EXPECT_EQ(pipeline.stats().windows_rejected, 1u);
+  // The rejected window's 5 new frames are missing; the rest is exact.
+  EXPECT_EQ(run.outputs.size(), 35u);
+  EXPECT_LT(ateOf(run.outputs, scene, true), 1e-5);
+}
+
+TEST(Pipeline, ScaleModes) {
+  SyntheticScene scene;
+  // None: window-normalised and flagged.
+  {
+    SyntheticEngine engine(scene, {}, 2);
+    Pipeline pipeline(smallConfig(), engine);
+    const StreamRun run = runAll(pipeline, scene, 20);
+    for (const auto& o : run.outputs) {
+      EXPECT_EQ(o.scale.mode, ScaleMode::kNone);
+      EXPECT_FALSE(o.scale.metric);
+    }
+    double s = 0.0;
+    ateOf(run.outputs, scene, true, &s);
+    EXPECT_GT(std::abs(std::log(s)), 0.01);  // not metric
+  }
+  // Fixed: outputs are the chain times the factor.
+  {
+    SyntheticEngine engine_a(scene, {}, 2), engine_b(scene, {}, 2);
+    PipelineConfig config = smallConfig();
+    Pipeline plain(config, engine_a);
+    config.scale.mode = ScaleMode::kFixed;
+    config.scale.fixed_scale = 3.0;
+    Pipeline fixed(config, engine_b);
+    const StreamRun a = runAll(plain, scene, 20), b = runAll(fixed, scene, 20);
+    ASSERT_EQ(a.outputs.size(), b.outputs.size());
+    for (std::size_t i = 0; i < a.outputs.size(); ++i) {
+      EXPECT_LT((3.0 * a.outputs[i].T_W_C.translation() - b.outputs[i].T_W_C.translation()).norm(),
+                1e-9);
+      EXPECT_TRUE(b.outputs[i].scale.metric);
+    }
+  }
+  // Metric depth and external trajectory: metric after SE(3) alignment alone.
+  for (const ScaleMode mode : {ScaleMode::kMetricDepth, ScaleMode::kExternalTrajectory}) {
+    Corruption c;
+    c.depth_noise = 0.02;
+    SyntheticEngine engine(scene, c, 4);
+    PipelineConfig config = smallConfig();
+    config.scale.mode = mode;
+    Pipeline pipeline(config, engine);
+    const StreamRun run = runAll(pipeline, scene, 30, [&](Frame& f) {
+      if (mode == ScaleMode::kMetricDepth) {
+        f.ground_truth.depth_m = scene.depth(static_cast<int>(f.index));
+        f.ground_truth.T_W_C.reset();
+      }
+    });
+    const ScaleEstimate final_scale = pipeline.scale();
+    EXPECT_TRUE(final_scale.metric) << scaleModeName(mode);
+    EXPECT_EQ(final_scale.mode, mode);
+    std::vector<Eigen::Vector3d> est, gt;
+    for (const auto& e : pipeline.trajectory().entries()) {
+      est.push_back(e.T_W_C.translation() * final_scale.scale);
+      gt.push_back(scene.pose(static_cast<int>(e.index)).translation());
+    }
+    double s = 0.0;
+    std::cout << scaleModeName(mode) << " scale " << final_scale.scale << " SE3 ATE "
+              << testing::ateRmse(est, gt, false) << "\n";
+    EXPECT_LT(testing::ateRmse(est, gt, false), 0.01) << scaleModeName(mode);
+    testing::ateRmse(est, gt, true, &s);
+    EXPECT_NEAR(s, 1.0, 0.01) << scaleModeName(mode);
+    // Output depth is metric too.
+    const FrameOutput& o = run.outputs.back();
+    const cv::Mat truth = scene.depth(static_cast<int>(o.index));
+    EXPECT_NEAR(o.depth.at<float>(40, 60) / truth.at<float>(40, 60), 1.0, 0.08);
+  }
+}
+
+TEST(Pipeline, ConfigValidationNamesTheField) {
+  PipelineConfig config;
+  EXPECT_TRUE(config.validate().empty());
+  config.windows.overlap = 0;
+  EXPECT_NE(config.validate().find("windows:"), std::string::npos);
+  SyntheticScene scene;
+  SyntheticEngine engine(scene, {}, 1);
+  EXPECT_THROW(Pipeline(config, engine), Error);
+  EXPECT_EQ(overlapPolicyFromName("best_confidence"), OverlapPolicy::kBestConfidence);
+  EXPECT_THROW(scaleModeFromName("gps"), Error);
+}
+
+TEST(Pipeline, ResetStartsANewChain) {
+  SyntheticScene scene;
+  SyntheticEngine engine(scene, {}, 1);
+  Pipeline pipeline(smallConfig(), engine);
+  runAll(pipeline, scene, 12);
+  pipeline.reset();
+  EXPECT_EQ(pipeline.trajectory().size(), 0u);
+  std::vector<WindowResult> results;
+  for (int k = 0; k < 8; ++k) {
+    for (auto& r : pipeline.push(scene.frame(k))) results.push_back(std::move(r));
+  }
+  ASSERT_EQ(results.size(), 1u);
+  EXPECT_TRUE(results[0].first_in_chain);
+  EXPECT_EQ(results[0].frames.size(), 8u);
+}
+
+}  // namespace
+}  // namespace carve::stream
