@@ -22,9 +22,10 @@ if(CARVE_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-# The real path of the checkout: the catkin workspace reaches it through a symlink, and tests
-# look for ../shared beside the checkout, not beside the symlink.
-get_filename_component(CARVE_SOURCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}" REALPATH)
+# The real path of the checkout: the catkin workspace reaches it through links (scripts/setup),
+# and tests look for ../shared beside the checkout, not beside the workspace.
+get_filename_component(_carve_cmakelists "${CMAKE_CURRENT_SOURCE_DIR}/CMakeLists.txt" REALPATH)
+get_filename_component(CARVE_SOURCE_DIR "${_carve_cmakelists}" DIRECTORY)
 
 if(CARVE_WITH_ROS)
   find_package(catkin QUIET COMPONENTS

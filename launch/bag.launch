@@ -33,6 +33,8 @@
     <arg name="params" value="$(arg params)"/>
   </include>
 
-  <node pkg="rosbag" type="play" name="player" output="screen" required="false"
-        args="--clock --delay=$(arg delay) --rate=$(arg rate) $(eval '--loop' if arg('loop') else '') $(arg bag)"/>
+  <node unless="$(arg loop)" pkg="rosbag" type="play" name="player" output="screen"
+        args="--clock --delay=$(arg delay) --rate=$(arg rate) $(arg bag)"/>
+  <node if="$(arg loop)" pkg="rosbag" type="play" name="player" output="screen"
+        args="--clock --loop --delay=$(arg delay) --rate=$(arg rate) $(arg bag)"/>
 </launch>

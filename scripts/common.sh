@@ -7,6 +7,9 @@ CARVE_BUILD_TYPE="${CARVE_BUILD_TYPE:-Release}"
 export PATH="/usr/bin:/bin:/usr/sbin:/sbin:$PATH"
 export PYENV_VERSION=system
 export DEBIAN_FRONTEND=noninteractive
+# LibTorch's OpenMP threads busy-wait by default; on a shared or busy machine that makes a
+# 2-thread forward many times slower than 1 thread. Passive waiting costs little when idle.
+export OMP_WAIT_POLICY="${OMP_WAIT_POLICY:-PASSIVE}"
 
 carve_log() { echo "[carve] $*" >&2; }
 

@@ -56,7 +56,7 @@ class CarveNodelet : public nodelet::Nodelet {
   std::unique_ptr<WindowPublisher> publisher_;
   std::unique_ptr<HealthMonitor> health_;
   std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
-  ros::Timer diagnostics_timer_;
+  ros::WallTimer diagnostics_timer_;  // wall time: a paused bag clock must not stop it
 
   std::unique_ptr<image_transport::ImageTransport> image_transport_;
   image_transport::Subscriber image_sub_;
@@ -138,8 +138,8 @@ void CarveNodelet::onInit() {
   diagnostics_->add("pipeline", [this](diagnostic_updater::DiagnosticStatusWrapper& status) {
     health_->report(status);
   });
-  diagnostics_timer_ = nh.createTimer(ros::Duration(1.0),
-                                      [this](const ros::TimerEvent&) { diagnostics_->update(); });
+  diagnostics_timer_ = nh.createWallTimer(
+      ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { diagnostics_->force_update(); });
 
   image_transport_ = std::make_unique<image_transport::ImageTransport>(nh);
   image_sub_ = image_transport_->subscribe(topics::kImage, 4, &CarveNodelet::imageCallback, this);

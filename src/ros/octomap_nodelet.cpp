@@ -40,6 +40,7 @@ class OctomapNodelet : public nodelet::Nodelet {
   void cloudCallback(const sensor_msgs::PointCloud2ConstPtr& cloud);
   void workerLoop();
   void publishMap();
+  void publishRenderings(const carve::mapping::MapChanges& changes, const std_msgs::Header& header);
   bool resetService(std_srvs::Empty::Request&, std_srvs::Empty::Response&);
   bool clearBbxService(BoundingBoxQuery::Request& request, BoundingBoxQuery::Response&);
   bool saveMapService(SaveMap::Request& request, SaveMap::Response& response);
@@ -56,7 +57,7 @@ class OctomapNodelet : public nodelet::Nodelet {
   std::unique_ptr<tf2_ros::MessageFilter<sensor_msgs::PointCloud2>> tf_filter_;
   ros::Publisher binary_pub_, full_pub_, markers_pub_, centers_pub_, grid_pub_;
   ros::ServiceServer reset_srv_, clear_srv_, save_srv_;
-  ros::Timer publish_timer_, diagnostics_timer_;
+  ros::WallTimer publish_timer_, diagnostics_timer_;  // wall time: a paused bag clock must not stop them
   std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
 
   struct Pending {
@@ -97,8 +98,8 @@ void OctomapNodelet::onInit() {
   diagnostics_ = std::make_unique<diagnostic_updater::Updater>(nh, pnh, getName());
   diagnostics_->setHardwareID("carve");
   diagnostics_->add("octomap", this, &OctomapNodelet::produceDiagnostics);
-  diagnostics_timer_ = nh.createTimer(ros::Duration(1.0),
-                                      [this](const ros::TimerEvent&) { diagnostics_->update(); });
+  diagnostics_timer_ = nh.createWallTimer(
+      ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { diagnostics_->force_update(); });
   if (!config_error_.empty()) {
     NODELET_ERROR("not running: %s", config_error_.c_str());
     return;
@@ -124,8 +125,8 @@ void OctomapNodelet::onInit() {
   tf_filter_->setTolerance(ros::Duration(config_.tf_timeout_s));
   tf_filter_->registerCallback(&OctomapNodelet::cloudCallback, this);
   worker_ = std::thread(&OctomapNodelet::workerLoop, this);
-  publish_timer_ = nh.createTimer(ros::Duration(config_.publish_period_s),
-                                  [this](const ros::TimerEvent&) { publishMap(); });
+  publish_timer_ = nh.createWallTimer(ros::WallDuration(config_.publish_period_s),
+                                      [this](const ros::WallTimerEvent&) { publishMap(); });
   NODELET_INFO("OctomapNodelet: %.3f m voxels in %s, clouds from %s",
                config_.mapper.integrator.resolution_m, config_.frame_id.c_str(),
                cloud_sub_.getTopic().c_str());
@@ -193,6 +194,20 @@ void OctomapNodelet::publishMap() {
   std_msgs::Header header;
   header.stamp = ros::Time::now();
   header.frame_id = config_.frame_id;
+  try {
+    publishRenderings(changes, header);
+  } catch (const std::exception& e) {
+    // A rendering problem must not take the manager (and the map) down.
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    last_problem_ = std::string("publishing the map: ") + e.what();
+    NODELET_ERROR_THROTTLE(5.0, "%s", last_problem_.c_str());
+  }
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  last_publish_ms_ = (ros::WallTime::now() - start).toSec() * 1e3;
+}
+
+void OctomapNodelet::publishRenderings(const carve::mapping::MapChanges& changes,
+                                       const std_msgs::Header& header) {
   mapper_->withMap([&](const carve::mapping::OctomapIntegrator& map) {
     const auto& tree = map.tree();
     if (binary_pub_.getNumSubscribers() > 0 || config_.latch)
@@ -217,8 +232,6 @@ void OctomapNodelet::publishMap() {
       grid_pub_.publish(toOccupancyGrid(grid_, header));
     }
   });
-  std::lock_guard<std::mutex> lock(stats_mutex_);
-  last_publish_ms_ = (ros::WallTime::now() - start).toSec() * 1e3;
 }
 
 bool OctomapNodelet::resetService(std_srvs::Empty::Request&, std_srvs::Empty::Response&) {

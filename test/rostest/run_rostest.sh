@@ -14,4 +14,14 @@ if grep -q '<arg name="bag"/>' "$test_file"; then
   fi
   args+=("bag:=$bag")
 fi
+# A test that declares <arg name="shared_bag"/> runs on ../shared's real-data bag, or skips.
+if grep -q '<arg name="shared_bag"/>' "$test_file"; then
+  shared=${CARVE_SHARED_DIR:-$(cd "$(dirname "$0")/../../.." && pwd)/shared}
+  real_bag="$shared/data/7scenes_redkitchen_30f_320x240.bag"
+  if [ ! -f "$real_bag" ]; then
+    echo "SKIPPED: $real_bag is absent (set CARVE_SHARED_DIR to the shared folder to run this)"
+    exit 0
+  fi
+  args+=("shared_bag:=$real_bag")
+fi
 exec rostest "$test_file" "${args[@]}"

@@ -34,6 +34,7 @@ struct FramePrediction {
   Eigen::Matrix<double, 3, 4> T_C_W = Eigen::Matrix<double, 3, 4>::Zero();  // camera-from-world
   geometry::PinholeCamera camera;  // from the predicted FoV, network pixels
   PreprocessInfo preprocess;
+  cv::Mat rgb;  // CV_8UC3 RGB: the network's input pixels (network_width x network_height)
 };
 
 struct WindowPrediction {

@@ -1,0 +1,20 @@
+#pragma once
+
+#include <ATen/core/Tensor.h>
+
+namespace carve::engine {
+
+// Scaled dot-product attention, softmax(q k^T / sqrt(D)) v, the one place every attention layer
+// of the network goes through. q [B,H,Nq,D], k and v [B,H,Nk,D] -> [B,H,Nq,D] (contiguous).
+// On CPU the queries of each head are processed in tiles so that the score tile stays in cache
+// and memory is O(tile * Nk) instead of O(H * Nq * Nk). On CUDA it is
+// at::scaled_dot_product_attention when built against LibTorch >= 2.0.
+at::Tensor attention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v);
+
+// The textbook version with the full score matrix (what the reference computes); for tests.
+at::Tensor naiveAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v);
+
+// Query rows per CPU tile for a key length: about 512 KiB of float scores, within [32, 512].
+int attentionTileRows(int64_t num_keys);
+
+}  // namespace carve::engine

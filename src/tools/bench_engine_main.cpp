@@ -1,0 +1,257 @@
+// carve_bench_engine: times one window through the network (random weights are fine: the cost
+// does not depend on the values). Human lines on stderr; the last stdout line is one JSON object.
+//
+//   carve_bench_engine (--config C | --arch vggt-1b|carve-1b) --frames S --size WxH
+//                      [--dtype fp32|bf16|fp16] [--threads N] [--repeats R] [--warmup K]
+//                      [--device cpu|cuda] [--weights W.safetensors] [--profile]
+
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <ATen/ATen.h>
+#include <ATen/Parallel.h>
+#include <c10/core/InferenceMode.h>
+#include <nlohmann/json.hpp>
+
+#include "carve_ros/core/common/error.h"
+#include "carve_ros/core/engine/cpu_runtime.h"
+#include "carve_ros/core/engine/flop_count.h"
+#include "carve_ros/core/engine/safetensors.h"
+#include "carve_ros/core/engine/vggt.h"
+#include "carve_ros/core/engine/weights.h"
+
+namespace {
+
+using carve::Error;
+using namespace carve::engine;
+using Clock = std::chrono::steady_clock;
+
+struct Args {
+  std::string config_path, arch = "vggt-1b", dtype = "fp32", device = "cpu", weights;
+  int frames = 2, width = 518, height = 392, threads = 2, repeats = 3, warmup = 1;
+  bool profile = false;
+};
+
+void usage() {
+  std::cerr
+      << "usage: carve_bench_engine (--config C | --arch vggt-1b|carve-1b) --frames S --size WxH\n"
+         "         [--dtype fp32|bf16|fp16] [--threads N] [--repeats R] [--warmup K]\n"
+         "         [--device cpu|cuda] [--weights W.safetensors] [--profile]\n";
+}
+
+int toInt(const std::string& flag, const std::string& value) {
+  try {
+    size_t used = 0;
+    const int v = std::stoi(value, &used);
+    if (used == value.size()) return v;
+  } catch (const std::exception&) {
+  }
+  throw Error(flag + ": expected an integer, got '" + value + "'");
+}
+
+Args parse(int argc, char** argv) {
+  Args a;
+  for (int i = 1; i < argc; ++i) {
+    const std::string flag = argv[i];
+    auto next = [&]() -> std::string {
+      if (i + 1 >= argc) throw Error(flag + ": missing value");
+      return argv[++i];
+    };
+    if (flag == "--config") {
+      a.config_path = next();
+    } else if (flag == "--arch") {
+      a.arch = next();
+    } else if (flag == "--frames") {
+      a.frames = toInt(flag, next());
+    } else if (flag == "--size") {
+      const std::string v = next();
+      const auto x = v.find('x');
+      if (x == std::string::npos) throw Error("--size: expected WxH, got '" + v + "'");
+      a.width = toInt(flag, v.substr(0, x));
+      a.height = toInt(flag, v.substr(x + 1));
+    } else if (flag == "--dtype") {
+      a.dtype = next();
+    } else if (flag == "--threads") {
+      a.threads = toInt(flag, next());
+    } else if (flag == "--repeats") {
+      a.repeats = toInt(flag, next());
+    } else if (flag == "--warmup") {
+      a.warmup = toInt(flag, next());
+    } else if (flag == "--device") {
+      a.device = next();
+    } else if (flag == "--weights") {
+      a.weights = next();
+    } else if (flag == "--profile") {
+      a.profile = true;
+    } else if (flag == "--help" || flag == "-h") {
+      usage();
+      std::exit(0);
+    } else {
+      throw Error("unknown argument '" + flag + "'");
+    }
+  }
+  if (a.frames < 1 || a.repeats < 1 || a.warmup < 0 || a.threads < 0) {
+    throw Error("--frames and --repeats must be >= 1, --warmup and --threads >= 0");
+  }
+  if (a.device != "cpu" && a.device != "cuda")
+    throw Error("--device must be cpu or cuda, got '" + a.device + "'");
+  return a;
+}
+
+double peakRssMb() {
+  // VmHWM is the resident high-water mark; getrusage is the fallback.
+  std::ifstream status("/proc/self/status");
+  std::string line;
+  while (std::getline(status, line)) {
+    if (line.rfind("VmHWM:", 0) == 0) {
+      std::istringstream in(line.substr(6));
+      double kb = 0;
+      in >> kb;
+      return kb / 1024.0;
+    }
+  }
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_maxrss) / 1024.0;
+}
+
+double msSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+void synchronize(const at::Device& device) {
+  if (device.is_cuda())
+    at::empty({1}, at::TensorOptions().device(device)).cpu();  // waits for the stream
+}
+
+int run(const Args& args) {
+  const ModelConfig config = args.config_path.empty() ? ModelConfig::named(args.arch)
+                                                      : ModelConfig::fromFile(args.config_path);
+  const std::string arch = args.config_path.empty() ? args.arch : args.config_path;
+  if (args.width % config.patch_size != 0 || args.height % config.patch_size != 0) {
+    throw Error("--size " + std::to_string(args.width) + "x" + std::to_string(args.height) +
+                " must be a multiple of the patch size " + std::to_string(config.patch_size));
+  }
+  const torch::ScalarType dtype = parseBackboneDtype(args.dtype);
+  configureCpuRuntime(args.threads);
+  const at::Device device(args.device == "cuda" ? at::kCUDA : at::kCPU);
+
+  std::fprintf(stderr, "building %s (%d threads)...\n", arch.c_str(), at::get_num_threads());
+  auto t0 = Clock::now();
+  Vggt model(config);
+  if (!args.weights.empty()) {
+    const SafetensorsFile file = SafetensorsFile::open(args.weights);
+    std::fprintf(stderr, "%s\n", loadWeights(*model, file).summary().c_str());
+  }
+  model->to(device);
+  model->setBackboneDtype(dtype);
+  model->eval();
+  int64_t params = 0;
+  for (const auto& p : model->parameters()) params += p.numel();
+  std::fprintf(stderr, "model ready in %.1f s: %.3f B parameters\n", msSince(t0) / 1000.0,
+               params * 1e-9);
+
+  at::manual_seed(0);
+  const at::Tensor images = at::rand({args.frames, 3, args.height, args.width}).to(device);
+  std::vector<double> times, cpu_times;  // wall and process CPU time (robust to a shared machine)
+  int64_t out_h = 0, out_w = 0;
+  for (int i = 0; i < args.warmup + args.repeats; ++i) {
+    const auto start = Clock::now();
+    const std::clock_t cpu_start = std::clock();
+    const VggtOutput out = model->forward(images);
+    synchronize(device);
+    const double ms = msSince(start);
+    const double cpu_ms = 1000.0 * static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
+    out_h = out.depth.size(1);
+    out_w = out.depth.size(2);
+    const bool warm = i < args.warmup;
+    std::fprintf(stderr, "%s %d: %.1f ms wall, %.1f ms CPU\n", warm ? "warmup" : "run",
+                 warm ? i : i - args.warmup, ms, cpu_ms);
+    if (!warm) {
+      times.push_back(ms);
+      cpu_times.push_back(cpu_ms);
+    }
+  }
+  if (args.profile) {
+    c10::InferenceMode guard;
+    auto start = Clock::now();
+    AggregatorOutput tokens = model->aggregator->forward(images);
+    for (auto& layer : tokens.layers) layer = layer.to(at::kFloat);
+    synchronize(device);
+    const double agg_ms = msSince(start);
+    start = Clock::now();
+    model->camera_head->forward(tokens.layer(config.aggregator.depth - 1));
+    const double cam_ms = msSince(start);
+    start = Clock::now();
+    model->depth_head->forward(tokens, args.height, args.width, out_h, out_w);
+    synchronize(device);
+    const double depth_ms = msSince(start);
+    start = Clock::now();
+    model->point_head->forward(tokens, args.height, args.width, out_h, out_w);
+    synchronize(device);
+    std::fprintf(stderr,
+                 "profile: aggregator %.1f ms, camera head %.1f ms, depth head %.1f ms, point head "
+                 "%.1f ms\n",
+                 agg_ms, cam_ms, depth_ms, msSince(start));
+  }
+  std::sort(times.begin(), times.end());
+  const double median = times[times.size() / 2];
+  std::sort(cpu_times.begin(), cpu_times.end());
+  const double cpu_median = cpu_times[cpu_times.size() / 2];
+  const FlopBreakdown flops = countGflop(config, args.frames, args.height, args.width);
+  const double rss = peakRssMb();
+  std::fprintf(stderr,
+               "%s, %d frames %dx%d -> %ldx%ld, %s, %d threads on %s\n"
+               "  ms per window (median of %d): %.1f wall, %.1f CPU (all threads)\n  frames/s: "
+               "%.3f\n  peak RSS: %.0f MB\n"
+               "  GFLOP per window: %.1f (encoder %.1f, fusion %.1f, aggregator %.1f, camera %.2f, "
+               "depth %.1f, point %.1f)\n  achieved: %.1f GFLOP/s\n",
+               arch.c_str(), args.frames, args.width, args.height, static_cast<long>(out_w),
+               static_cast<long>(out_h), args.dtype.c_str(), at::get_num_threads(),
+               args.device.c_str(), args.repeats, median, cpu_median, args.frames * 1000.0 / median,
+               rss, flops.total(), flops.encoder, flops.fusion, flops.aggregator, flops.camera_head,
+               flops.depth_head, flops.point_head, flops.total() / (median / 1000.0));
+  nlohmann::json result = {{"arch", arch},
+                           {"frames", args.frames},
+                           {"width", args.width},
+                           {"height", args.height},
+                           {"output_width", out_w},
+                           {"output_height", out_h},
+                           {"dtype", args.dtype},
+                           {"device", args.device},
+                           {"threads", at::get_num_threads()},
+                           {"repeats", args.repeats},
+                           {"parameters", params},
+                           {"ms_per_window", median},
+                           {"cpu_ms_per_window", cpu_median},
+                           {"frames_per_s", args.frames * 1000.0 / median},
+                           {"peak_rss_mb", rss},
+                           {"gflop_per_window", flops.total()}};
+  std::cout << result.dump() << std::endl;
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  carve::engine::reexecWithTunedBlas(argv);
+  try {
+    return run(parse(argc, argv));
+  } catch (const carve::Error& e) {
+    std::cerr << "carve_bench_engine: " << e.what() << "\n";
+    usage();
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "carve_bench_engine: " << e.what() << "\n";
+    return 1;
+  }
+}
