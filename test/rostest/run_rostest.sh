@@ -24,4 +24,14 @@ if grep -q '<arg name="shared_bag"/>' "$test_file"; then
   fi
   args+=("shared_bag:=$real_bag")
 fi
+# A test that declares <arg name="tiny_dir"/> runs the parity fixture's network, or skips.
+if grep -q '<arg name="tiny_dir"/>' "$test_file"; then
+  shared=${CARVE_SHARED_DIR:-$(cd "$(dirname "$0")/../../.." && pwd)/shared}
+  tiny="$shared/fixtures/vggt_tiny"
+  if [ ! -f "$tiny/weights.safetensors" ]; then
+    echo "SKIPPED: $tiny is absent (set CARVE_SHARED_DIR to the shared folder to run this)"
+    exit 0
+  fi
+  args+=("tiny_dir:=$tiny")
+fi
 exec rostest "$test_file" "${args[@]}"
