@@ -10,6 +10,7 @@
   <arg name="engine" default="network"/>
   <arg name="device" default="cpu"/>
   <arg name="dtype" default="fp32"/>
+  <arg name="scale_mode" default="none"/>
   <arg name="rate" default="1.0"/>
   <arg name="delay" default="3.0"/>     <!-- seconds for the nodelets to load before playing -->
   <arg name="loop" default="false"/>
@@ -28,6 +29,7 @@
     <arg name="engine" value="$(arg engine)"/>
     <arg name="device" value="$(arg device)"/>
     <arg name="dtype" value="$(arg dtype)"/>
+    <arg name="scale_mode" value="$(arg scale_mode)"/>
     <arg name="octomap" value="$(arg octomap)"/>
     <arg name="rviz" value="$(arg rviz)"/>
     <arg name="params" value="$(arg params)"/>

@@ -9,6 +9,7 @@
   <arg name="engine" default="network"/>       <!-- network | groundtruth -->
   <arg name="device" default="cpu"/>
   <arg name="dtype" default="fp32"/>
+  <arg name="scale_mode" default="none"/>     <!-- none | fixed | metric_depth | external_trajectory -->
   <arg name="octomap" default="true"/>         <!-- run the OctomapNodelet in the same manager -->
   <arg name="rviz" default="false"/>
   <arg name="manager" default="carve_manager"/>
@@ -29,6 +30,7 @@
     <param name="engine" value="$(arg engine)"/>
     <param name="device" value="$(arg device)"/>
     <param name="dtype" value="$(arg dtype)"/>
+    <param name="scale_mode" value="$(arg scale_mode)"/>
     <remap from="image" to="$(arg image)"/>
     <remap from="camera_info" to="$(arg camera_info)"/>
     <remap from="metric_depth" to="$(arg metric_depth)"/>
