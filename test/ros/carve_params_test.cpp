@@ -1,4 +1,5 @@
 #include "carve_ros/ros/carve_params.h"
+#include "carve_ros/ros/octomap_params.h"
 
 #include <gtest/gtest.h>
 
@@ -49,16 +50,18 @@ TEST(CarveParamsTest, NamesAreUnique) {
 
 // Every parameter is in the shipped yaml and documented in the README, and the yaml has no key
 // the nodelet does not read.
-TEST(CarveParamsTest, ShippedYamlAndReadmeCoverTheTable) {
-  const std::string yaml = readFile(std::string(CARVE_SOURCE_DIR) + "/config/carve.yaml");
+template <typename Config>
+void expectYamlAndReadmeCover(const std::vector<ParamEntry<Config>>& params,
+                              const std::string& yaml_file) {
+  const std::string yaml = readFile(std::string(CARVE_SOURCE_DIR) + "/" + yaml_file);
   const std::string readme = readFile(std::string(CARVE_SOURCE_DIR) + "/README.md");
-  ASSERT_FALSE(yaml.empty());
+  ASSERT_FALSE(yaml.empty()) << yaml_file;
   ASSERT_FALSE(readme.empty());
   std::set<std::string> table;
-  for (const auto& entry : carveNodeletParams()) {
+  for (const auto& entry : params) {
     table.insert(entry.name);
     EXPECT_NE(yaml.find("\n" + entry.name + ":"), std::string::npos)
-        << entry.name << " missing from config/carve.yaml";
+        << entry.name << " missing from " << yaml_file;
     EXPECT_NE(readme.find("`~" + entry.name + "`"), std::string::npos)
         << entry.name << " missing from README.md";
   }
@@ -67,8 +70,12 @@ TEST(CarveParamsTest, ShippedYamlAndReadmeCoverTheTable) {
   while (std::getline(lines, line)) {
     if (line.empty() || line[0] == '#' || line[0] == ' ') continue;
     const std::string key = line.substr(0, line.find(':'));
-    EXPECT_TRUE(table.count(key)) << "config/carve.yaml sets unknown key " << key;
+    EXPECT_TRUE(table.count(key)) << yaml_file << " sets unknown key " << key;
   }
+}
+
+TEST(CarveParamsTest, ShippedYamlAndReadmeCoverTheTable) {
+  expectYamlAndReadmeCover(carveNodeletParams(), "config/carve.yaml");
 }
 
 TEST(CarveParamsTest, MarkdownTableListsEveryParameterWithItsDefault) {
@@ -80,28 +87,11 @@ TEST(CarveParamsTest, MarkdownTableListsEveryParameterWithItsDefault) {
 }  // namespace
 }  // namespace carve_ros
 
-#include "carve_ros/ros/octomap_params.h"
-
 namespace carve_ros {
 namespace {
 
 TEST(OctomapParamsTest, ShippedYamlAndReadmeCoverTheTable) {
-  const std::string yaml = readFile(std::string(CARVE_SOURCE_DIR) + "/config/octomap.yaml");
-  const std::string readme = readFile(std::string(CARVE_SOURCE_DIR) + "/README.md");
-  std::set<std::string> table;
-  for (const auto& entry : octomapNodeletParams()) {
-    table.insert(entry.name);
-    EXPECT_NE(yaml.find("\n" + entry.name + ":"), std::string::npos)
-        << entry.name << " missing from config/octomap.yaml";
-    EXPECT_NE(readme.find("`~" + entry.name + "`"), std::string::npos)
-        << entry.name << " missing from README.md";
-  }
-  std::istringstream lines(yaml);
-  std::string line;
-  while (std::getline(lines, line)) {
-    if (line.empty() || line[0] == '#' || line[0] == ' ') continue;
-    EXPECT_TRUE(table.count(line.substr(0, line.find(':')))) << "config/octomap.yaml: " << line;
-  }
+  expectYamlAndReadmeCover(octomapNodeletParams(), "config/octomap.yaml");
 }
 
 TEST(OctomapParamsTest, DefaultsFollowOctomapServer) {
