@@ -57,7 +57,8 @@ class OctomapNodelet : public nodelet::Nodelet {
   std::unique_ptr<tf2_ros::MessageFilter<sensor_msgs::PointCloud2>> tf_filter_;
   ros::Publisher binary_pub_, full_pub_, markers_pub_, centers_pub_, grid_pub_;
   ros::ServiceServer reset_srv_, clear_srv_, save_srv_;
-  ros::WallTimer publish_timer_, diagnostics_timer_;  // wall time: a paused bag clock must not stop them
+  ros::WallTimer publish_timer_,
+      diagnostics_timer_;  // wall time: a paused bag clock must not stop them
   std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
 
   struct Pending {

@@ -27,9 +27,9 @@ inline std::filesystem::path sharedPath(const std::string& relative) {
 }  // namespace carve::test
 
 // Skips the current test, saying which shared file is missing and why the test needs it.
-#define CARVE_REQUIRE_SHARED(var, relative)                                              \
-  const std::filesystem::path var = ::carve::test::sharedPath(relative);                 \
-  if (var.empty()) {                                                                     \
-    GTEST_SKIP() << "SKIPPED: ../shared/" << (relative)                                  \
+#define CARVE_REQUIRE_SHARED(var, relative)                                               \
+  const std::filesystem::path var = ::carve::test::sharedPath(relative);                  \
+  if (var.empty()) {                                                                      \
+    GTEST_SKIP() << "SKIPPED: ../shared/" << (relative)                                   \
                  << " is absent (set CARVE_SHARED_DIR to the shared folder to run this)"; \
   }

@@ -5,7 +5,7 @@ namespace carve_ros::topics {
 
 // CarveNodelet inputs.
 constexpr char kImage[] = "image";
-constexpr char kCameraInfo[] = "camera_info";  // optional: calibrated intrinsics to compare with
+constexpr char kCameraInfo[] = "camera_info";    // optional: calibrated intrinsics to compare with
 constexpr char kMetricDepth[] = "metric_depth";  // optional: scale_mode depth / groundtruth engine
 
 // CarveNodelet outputs.

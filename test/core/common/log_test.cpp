@@ -10,9 +10,8 @@ namespace {
 
 TEST(LogTest, SinkReceivesFormattedLinesAtTheirLevel) {
   std::vector<std::pair<LogLevel, std::string>> received;
-  setLogSink([&](LogLevel level, const std::string& message) {
-    received.emplace_back(level, message);
-  });
+  setLogSink(
+      [&](LogLevel level, const std::string& message) { received.emplace_back(level, message); });
   CARVE_LOG(kWarn) << "window " << 3 << " rejected";
   CARVE_LOG(kInfo) << "ok";
   setLogSink(nullptr);

@@ -14,8 +14,8 @@ namespace carve {
 // Ground truth a dataset may carry for a frame (7-Scenes, TUM, the built-in scene, a bag with
 // depth and TF). Each part is optional: a depth-only or pose-only source is fine.
 struct FrameGroundTruth {
-  cv::Mat depth_m;                            // CV_32FC1 metres, NaN or 0 = invalid; may be empty
-  std::optional<Eigen::Isometry3d> T_W_C;     // camera (optical) to world
+  cv::Mat depth_m;                         // CV_32FC1 metres, NaN or 0 = invalid; may be empty
+  std::optional<Eigen::Isometry3d> T_W_C;  // camera (optical) to world
   std::optional<geometry::PinholeCamera> camera;  // intrinsics of rgb (and of depth_m if set)
 };
 

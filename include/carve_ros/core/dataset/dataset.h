@@ -15,7 +15,7 @@ class Dataset {
   virtual ~Dataset() = default;
   virtual std::size_t size() const = 0;
   virtual Frame frame(std::size_t index) const = 0;  // throws carve::Error on unreadable data
-  virtual std::string description() const = 0;      // "7scenes:/data/redkitchen (300 frames)"
+  virtual std::string description() const = 0;       // "7scenes:/data/redkitchen (300 frames)"
 };
 
 // Opens "kind:argument[,options]" — e.g. "7scenes:DIR", "tum:DIR", "images:DIR", "bag:FILE",

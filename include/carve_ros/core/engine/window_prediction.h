@@ -11,16 +11,17 @@
 namespace carve::engine {
 
 // How one input image became the network's input, so outputs can be mapped back:
-// network pixel (u, v) came from original pixel ((u + offset_x) / scale_x, (v + offset_y) / scale_y)
-// where offset is the crop offset in the resized image (crop mode), or minus the pad (pad mode).
+// network pixel (u, v) came from original pixel ((u + offset_x) / scale_x, (v + offset_y) /
+// scale_y) where offset is the crop offset in the resized image (crop mode), or minus the pad (pad
+// mode).
 struct PreprocessInfo {
   int original_width = 0;
   int original_height = 0;
-  int resized_width = 0;   // after resize, before crop/pad
+  int resized_width = 0;  // after resize, before crop/pad
   int resized_height = 0;
-  int network_width = 0;   // what the network saw
+  int network_width = 0;  // what the network saw
   int network_height = 0;
-  double offset_x = 0.0;   // crop (+) or pad (-) offset, in resized pixels
+  double offset_x = 0.0;  // crop (+) or pad (-) offset, in resized pixels
   double offset_y = 0.0;
 };
 
