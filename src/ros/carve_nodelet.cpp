@@ -111,16 +111,7 @@ void CarveNodelet::onInit() {
   if (error.empty()) error = validate(config_);
   if (error.empty()) {
     try {
-      carve::stream::EngineSpec spec;
-      spec.kind = config_.engine;
-      spec.weights = config_.weights;
-      spec.config = config_.config;
-      spec.key_mapping = config_.key_mapping;
-      spec.device = config_.device;
-      spec.dtype = config_.dtype;
-      spec.threads = config_.threads;
-      spec.corrupt = config_.corrupt;
-      engine_ = carve::stream::makeWindowEngine(spec);
+      engine_ = carve::stream::makeWindowEngine(config_.engine);
       pipeline_ = std::make_unique<carve::stream::Pipeline>(config_.pipeline, *engine_);
     } catch (const std::exception& e) {
       error = e.what();
@@ -153,7 +144,7 @@ void CarveNodelet::onInit() {
   pause_srv_ = pnh.advertiseService("pause", &CarveNodelet::pauseService, this);
   resume_srv_ = pnh.advertiseService("resume", &CarveNodelet::resumeService, this);
   const bool needs_tf =
-      config_.engine == "groundtruth" || !config_.odom_frame.empty() ||
+      config_.engine.kind == "groundtruth" || !config_.odom_frame.empty() ||
       config_.pipeline.scale.mode == carve::stream::ScaleMode::kExternalTrajectory;
   if (needs_tf) {
     tf_buffer_ = std::make_shared<tf2_ros::Buffer>(ros::Duration(30.0));
@@ -180,7 +171,7 @@ void CarveNodelet::depthCallback(const sensor_msgs::ImageConstPtr& depth) {
 
 bool CarveNodelet::fillGroundTruth(const std_msgs::Header& header, carve::Frame& frame) {
   auto& gt = frame.ground_truth;
-  const bool needs_depth = config_.engine == "groundtruth" ||
+  const bool needs_depth = config_.engine.kind == "groundtruth" ||
                            config_.pipeline.scale.mode == carve::stream::ScaleMode::kMetricDepth;
   // The depth image of the same stamp may still be on its way: wait for it a little.
   const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(config_.tf_timeout_s);
@@ -199,13 +190,13 @@ bool CarveNodelet::fillGroundTruth(const std_msgs::Header& header, carve::Frame&
     if (camera_info_) gt.camera = fromCameraInfo(*camera_info_);
   }
   const bool needs_pose =
-      config_.engine == "groundtruth" ||
+      config_.engine.kind == "groundtruth" ||
       config_.pipeline.scale.mode == carve::stream::ScaleMode::kExternalTrajectory;
   if (needs_pose && tf_buffer_) {
     const std::string target =
-        config_.engine == "groundtruth" ? config_.gt_world_frame : config_.odom_frame;
+        config_.engine.kind == "groundtruth" ? config_.gt_world_frame : config_.odom_frame;
     const std::string source =
-        config_.engine == "groundtruth" ? config_.gt_camera_frame : header.frame_id;
+        config_.engine.kind == "groundtruth" ? config_.gt_camera_frame : header.frame_id;
     try {
       const auto tf = tf_buffer_->lookupTransform(target, source, header.stamp,
                                                   ros::Duration(config_.tf_timeout_s));
@@ -215,7 +206,7 @@ bool CarveNodelet::fillGroundTruth(const std_msgs::Header& header, carve::Frame&
       return false;
     }
   }
-  if (config_.engine == "groundtruth") {
+  if (config_.engine.kind == "groundtruth") {
     if (gt.depth_m.empty()) {
       health_->noteBadInput("no metric depth with the stamp of the image on " +
                             image_sub_.getTopic() + " (groundtruth engine needs " +

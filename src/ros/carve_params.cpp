@@ -29,24 +29,24 @@ const std::vector<ParamEntry<C>>& carveNodeletParams() {
           "publish_tf", [](C & c) -> auto& { return c.publish_tf; },
           "publish the estimated camera (or map->odom) transform"),
       param<std::string, C>(
-          "engine", [](C & c) -> auto& { return c.engine; },
+          "engine", [](C & c) -> auto& { return c.engine.kind; },
           "network (weights) or groundtruth (depth topic + TF ground truth)"),
       param<std::string, C>(
-          "weights", [](C & c) -> auto& { return c.weights; },
+          "weights", [](C & c) -> auto& { return c.engine.weights; },
           "model.safetensors of VGGT-1B or CARVE"),
       param<std::string, C>(
-          "config", [](C & c) -> auto& { return c.config; },
+          "config", [](C & c) -> auto& { return c.engine.config; },
           "network config.json; empty = VGGT-1B"),
       param<std::string, C>(
-          "key_mapping", [](C & c) -> auto& { return c.key_mapping; },
+          "key_mapping", [](C & c) -> auto& { return c.engine.key_mapping; },
           "JSON key mapping for a checkpoint with other tensor names"),
       param<std::string, C>(
-          "device", [](C & c) -> auto& { return c.device; }, "cpu or cuda"),
+          "device", [](C & c) -> auto& { return c.engine.device; }, "cpu or cuda"),
       param<std::string, C>(
-          "dtype", [](C & c) -> auto& { return c.dtype; },
+          "dtype", [](C & c) -> auto& { return c.engine.dtype; },
           "backbone precision: fp32, bf16, fp16 (cuda only)"),
       param<int, C>(
-          "threads", [](C & c) -> auto& { return c.threads; },
+          "threads", [](C & c) -> auto& { return c.engine.threads; },
           "CPU threads for the engine; 0 = all cores"),
       param<std::string, C>(
           "gt_world_frame", [](C & c) -> auto& { return c.gt_world_frame; },
@@ -55,7 +55,7 @@ const std::vector<ParamEntry<C>>& carveNodeletParams() {
           "gt_camera_frame", [](C & c) -> auto& { return c.gt_camera_frame; },
           "groundtruth engine: TF frame of the ground-truth camera"),
       param<std::string, C>(
-          "corrupt", [](C & c) -> auto& { return c.corrupt; },
+          "corrupt", [](C & c) -> auto& { return c.engine.corrupt; },
           "groundtruth engine: corruption, e.g. depth=0.02,trans=0.01,rot=0.5,fov=0.03,seed=1"),
       param<int, C>(
           "queue_size", [](C & c) -> auto& { return c.queue_size; },
@@ -127,11 +127,12 @@ std::string validate(const CarveNodeletConfig& config) {
   static const std::set<std::string> engines = {"network", "groundtruth"};
   static const std::set<std::string> devices = {"cpu", "cuda"};
   static const std::set<std::string> dtypes = {"fp32", "bf16", "fp16"};
-  if (!engines.count(config.engine))
-    return "~engine is '" + config.engine + "'; valid: network, groundtruth";
-  if (!devices.count(config.device)) return "~device is '" + config.device + "'; valid: cpu, cuda";
-  if (!dtypes.count(config.dtype))
-    return "~dtype is '" + config.dtype + "'; valid: fp32, bf16, fp16";
+  if (!engines.count(config.engine.kind))
+    return "~engine is '" + config.engine.kind + "'; valid: network, groundtruth";
+  if (!devices.count(config.engine.device))
+    return "~device is '" + config.engine.device + "'; valid: cpu, cuda";
+  if (!dtypes.count(config.engine.dtype))
+    return "~dtype is '" + config.engine.dtype + "'; valid: fp32, bf16, fp16";
   if (config.map_frame.empty() || config.map_frame[0] == '/')
     return "~map_frame '" + config.map_frame + "' must be non-empty and not start with '/'";
   if (!config.camera_frame.empty() && config.camera_frame[0] == '/')
@@ -141,10 +142,10 @@ std::string validate(const CarveNodeletConfig& config) {
            "' and '" + config.base_frame + "')";
   if (config.queue_size < 1) return "~queue_size must be >= 1";
   if (config.max_path_length < 1) return "~max_path_length must be >= 1";
-  if (config.engine == "network" && config.weights.empty())
+  if (config.engine.kind == "network" && config.engine.weights.empty())
     return "~weights is empty: set it to a model.safetensors (or use engine:=groundtruth)";
   if (config.pipeline.scale.mode == carve::stream::ScaleMode::kExternalTrajectory &&
-      config.odom_frame.empty() && config.engine != "groundtruth")
+      config.odom_frame.empty() && config.engine.kind != "groundtruth")
     return "~scale_mode external_trajectory needs ~odom_frame (the trajectory is read from TF)";
   const std::string pipeline = config.pipeline.validate();
   if (!pipeline.empty()) return "pipeline: " + pipeline;

@@ -61,19 +61,19 @@ int main(int argc, char** argv) {
       else if (arg == "--engine")
         options.engine = value();
       else if (arg == "--weights")
-        options.weights = value();
+        options.spec.weights = value();
       else if (arg == "--config")
-        options.config = value();
+        options.spec.config = value();
       else if (arg == "--key-mapping")
-        options.key_mapping = value();
+        options.spec.key_mapping = value();
       else if (arg == "--device")
-        options.device = value();
+        options.spec.device = value();
       else if (arg == "--dtype")
-        options.dtype = value();
+        options.spec.dtype = value();
       else if (arg == "--threads")
-        options.threads = std::stoi(value());
+        options.spec.threads = std::stoi(value());
       else if (arg == "--corrupt")
-        options.corrupt = value();
+        options.spec.corrupt = value();
       else if (arg == "--window")
         options.window = std::stoi(value());
       else if (arg == "--overlap")

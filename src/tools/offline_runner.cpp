@@ -158,15 +158,8 @@ OfflineSummary OfflineRunner::run(const std::function<bool()>& interrupted) {
   }
 
   // Engine.
-  stream::EngineSpec spec;
+  stream::EngineSpec spec = options_.spec;
   spec.kind = options_.engine;
-  spec.weights = options_.weights;
-  spec.config = options_.config;
-  spec.key_mapping = options_.key_mapping;
-  spec.device = options_.device;
-  spec.dtype = options_.dtype;
-  spec.threads = options_.threads;
-  spec.corrupt = options_.corrupt;
   if (spec.kind.empty()) {
     const Frame first = dataset->frame(begin);
     const bool has_gt = !first.ground_truth.depth_m.empty() && first.ground_truth.T_W_C &&

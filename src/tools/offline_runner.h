@@ -3,17 +3,15 @@
 #include <functional>
 #include <string>
 
+#include "carve_ros/core/stream/engine_factory.h"
+
 namespace carve::tools {
 
 struct OfflineOptions {
   std::string dataset;
   std::string out;
-  std::string engine;  // "" = groundtruth when the dataset has ground truth
-  std::string weights, config, key_mapping;
-  std::string device = "cpu";
-  std::string dtype = "fp32";
-  int threads = 0;
-  std::string corrupt;
+  std::string engine;  // groundtruth | tiny | network; "" = groundtruth when the dataset has it
+  stream::EngineSpec spec;  // weights, config, key_mapping, device, dtype, threads, corrupt
   int window = 16;
   int overlap = 4;
   double keyframe_disparity_px = 0.0;

@@ -20,19 +20,19 @@ std::string readFile(const std::string& path) {
 TEST(CarveParamsTest, DefaultsAreValidExceptForMissingWeights) {
   CarveNodeletConfig config;
   EXPECT_NE(validate(config).find("~weights"), std::string::npos);
-  config.weights = "/some/model.safetensors";
+  config.engine.weights = "/some/model.safetensors";
   EXPECT_EQ(validate(config), "");
-  config.engine = "groundtruth";
-  config.weights.clear();
+  config.engine.kind = "groundtruth";
+  config.engine.weights.clear();
   EXPECT_EQ(validate(config), "");
 }
 
 TEST(CarveParamsTest, BadValuesNameTheParameterAndTheValidChoices) {
   CarveNodeletConfig config;
-  config.engine = "groundtruth";
-  config.device = "tpu";
+  config.engine.kind = "groundtruth";
+  config.engine.device = "tpu";
   EXPECT_NE(validate(config).find("~device is 'tpu'; valid: cpu, cuda"), std::string::npos);
-  config.device = "cpu";
+  config.engine.device = "cpu";
   config.odom_frame = "odom";
   EXPECT_NE(validate(config).find("~odom_frame and ~base_frame"), std::string::npos);
   config.base_frame = "base_link";

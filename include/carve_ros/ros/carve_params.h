@@ -5,6 +5,7 @@
 
 #include <ros/node_handle.h>
 
+#include "carve_ros/core/stream/engine_factory.h"
 #include "carve_ros/core/stream/pipeline.h"
 #include "carve_ros/ros/param_table.h"
 
@@ -19,19 +20,13 @@ struct CarveNodeletConfig {
   std::string base_frame;
   bool publish_tf = true;
 
-  // Engine.
-  std::string engine = "network";  // network | groundtruth
-  std::string weights;             // model.safetensors (VGGT-1B or CARVE)
-  std::string config;              // config.json; empty = VGGT-1B defaults
-  std::string key_mapping;         // optional JSON key mapping for a released CARVE checkpoint
-  std::string device = "cpu";      // cpu | cuda
-  std::string dtype = "fp32";      // fp32 | bf16 | fp16 (fp16 needs cuda)
-  int threads = 0;                 // 0 = all cores
+  // Engine: kind (network | groundtruth), weights, config, key_mapping, device, dtype,
+  // threads, corrupt; handed as it is to carve::stream::makeWindowEngine.
+  carve::stream::EngineSpec engine;
   // Ground-truth engine: poses from TF (gt_world_frame -> gt_camera_frame at the image stamp),
   // depth from the metric_depth topic, intrinsics from camera_info.
   std::string gt_world_frame = "world";
   std::string gt_camera_frame = "camera_gt";
-  std::string corrupt;  // e.g. "depth=0.02,trans=0.01,rot=0.5,fov=0.03,seed=1"
 
   // Scheduling.
   int queue_size = 4;             // drop-oldest queue between the callback and the engine
