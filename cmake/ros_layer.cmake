@@ -35,6 +35,17 @@ macro(carve_ros_build_ros_layer)
     install(TARGETS carve_make_bag RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
   endif()
 
+  # scripts/carve bench nodelet: a probe node and the script that launches it with a bag.
+  add_executable(carve_latency_probe ${CARVE_SOURCE_DIR}/src/ros_tools/latency_probe_main.cpp)
+  target_link_libraries(carve_latency_probe PRIVATE carve_nodelets)
+  add_dependencies(carve_latency_probe ${PROJECT_NAME}_generate_messages_cpp)
+  file(MAKE_DIRECTORY ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION})
+  file(CREATE_LINK ${CARVE_SOURCE_DIR}/src/ros_tools/bench_nodelet.sh
+       ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION}/carve_bench_nodelet SYMBOLIC)
+  install(TARGETS carve_latency_probe RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  install(PROGRAMS ${CARVE_SOURCE_DIR}/src/ros_tools/bench_nodelet.sh
+          DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION} RENAME carve_bench_nodelet)
+
   add_executable(carve_params_doc ${CARVE_SOURCE_DIR}/src/ros_tools/params_doc_main.cpp)
   target_link_libraries(carve_params_doc PRIVATE carve_nodelets)
 
@@ -53,6 +64,8 @@ macro(carve_ros_build_ros_layer)
     # The tools end to end, as a user runs them (offline -> eval, make-bag -> rosbag info).
     add_test(NAME tools_offline_eval_make_bag COMMAND ${CARVE_SOURCE_DIR}/test/tools/offline_eval_test.sh)
     set_tests_properties(tools_offline_eval_make_bag PROPERTIES LABELS tools TIMEOUT 600)
+    add_test(NAME tools_bench_nodelet COMMAND ${CARVE_SOURCE_DIR}/test/tools/bench_nodelet_test.sh)
+    set_tests_properties(tools_bench_nodelet PROPERTIES LABELS tools TIMEOUT 600)
     file(GLOB _rostests CONFIGURE_DEPENDS ${CARVE_SOURCE_DIR}/test/rostest/*.test)
     foreach(_rostest ${_rostests})
       get_filename_component(_name ${_rostest} NAME_WE)

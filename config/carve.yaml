@@ -5,6 +5,7 @@ camera_frame: ""            # empty: the image's header.frame_id
 odom_frame: ""              # set odom_frame and base_frame to publish map->odom instead of map->camera
 base_frame: ""
 publish_tf: true
+map_alignment: auto         # auto | gravity (z up at the first camera) | odom | camera (first optical frame)
 # Engine
 engine: network             # network | groundtruth
 weights: ""                 # model.safetensors (VGGT-1B or CARVE)

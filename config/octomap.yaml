@@ -10,6 +10,9 @@ pointcloud_min_z: -100.0
 pointcloud_max_z: 100.0
 occupancy_min_z: -100.0
 occupancy_max_z: 100.0
+projected_map/ground: auto       # auto (lowest horizontal layer) | zero (map z = 0) | none
+projected_map/min_height: 0.1    # above the ground: the floor is no obstacle
+projected_map/max_height: 2.0
 min_confidence: 0.0
 color: false
 threads: 2

@@ -16,4 +16,6 @@ float64 alignment_residual    # robust RMS residual of the shared-frame alignmen
 uint32 alignment_inliers
 bool rejected                 # true: the window was not integrated (see reject_reason)
 string reject_reason
-float64 inference_ms
+float64 inference_ms          # the engine's forward pass
+float64 alignment_ms          # aligning the window into the map
+float64 output_ms             # building the per-frame outputs (depth, intrinsics, masks)

@@ -29,6 +29,10 @@ const std::vector<ParamEntry<C>>& carveNodeletParams() {
           "publish_tf", [](C & c) -> auto& { return c.publish_tf; },
           "publish the estimated camera (or map->odom) transform"),
       param<std::string, C>(
+          "map_alignment", [](C & c) -> auto& { return c.map_alignment; },
+          "map frame: gravity (z up at the first camera), odom (= odom at the first frame), "
+          "camera (the first optical frame), auto (odom when odom_frame is set, else gravity)"),
+      param<std::string, C>(
           "engine", [](C & c) -> auto& { return c.engine.kind; },
           "network (weights) or groundtruth (depth topic + TF ground truth)"),
       param<std::string, C>(
@@ -123,6 +127,14 @@ CarveNodeletConfig loadCarveNodeletConfig(const ros::NodeHandle& pnh, std::strin
   return config;
 }
 
+carve::stream::MapAlignment resolvedMapAlignment(const CarveNodeletConfig& config) {
+  if (config.map_alignment == "auto") {
+    return config.odom_frame.empty() ? carve::stream::MapAlignment::kGravity
+                                     : carve::stream::MapAlignment::kOdom;
+  }
+  return carve::stream::mapAlignmentFromName(config.map_alignment);
+}
+
 std::string validate(const CarveNodeletConfig& config) {
   static const std::set<std::string> engines = {"network", "groundtruth"};
   static const std::set<std::string> devices = {"cpu", "cuda"};
@@ -140,6 +152,11 @@ std::string validate(const CarveNodeletConfig& config) {
   if (!config.odom_frame.empty() != !config.base_frame.empty())
     return "~odom_frame and ~base_frame must be set together (got '" + config.odom_frame +
            "' and '" + config.base_frame + "')";
+  static const std::set<std::string> alignments = {"auto", "gravity", "odom", "camera"};
+  if (!alignments.count(config.map_alignment))
+    return "~map_alignment is '" + config.map_alignment + "'; valid: auto, gravity, odom, camera";
+  if (config.map_alignment == "odom" && config.odom_frame.empty())
+    return "~map_alignment odom needs ~odom_frame and ~base_frame";
   if (config.queue_size < 1) return "~queue_size must be >= 1";
   if (config.max_path_length < 1) return "~max_path_length must be >= 1";
   if (config.engine.kind == "network" && config.engine.weights.empty())

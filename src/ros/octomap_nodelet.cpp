@@ -2,10 +2,12 @@
 // octomap_server does (same topic and parameter names), throttled and only on change, with a
 // map that can be rebuilt when poses change (the core's OctomapMapper keeps every keyframe).
 
+#include <cmath>
 #include <condition_variable>
 #include <deque>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include <diagnostic_updater/diagnostic_updater.h>
@@ -24,6 +26,7 @@
 #include "carve_ros/BoundingBoxQuery.h"
 #include "carve_ros/SaveMap.h"
 #include "carve_ros/core/mapping/occupied_voxels.h"
+#include "carve_ros/core/mapping/ground_level.h"
 #include "carve_ros/core/mapping/projected_map.h"
 #include "carve_ros/ros/conversions.h"
 #include "carve_ros/ros/map_conversions.h"
@@ -41,6 +44,8 @@ class OctomapNodelet : public nodelet::Nodelet {
   void workerLoop();
   void publishMap();
   void publishRenderings(const carve::mapping::MapChanges& changes, const std_msgs::Header& header);
+  // projected_map's ground level under ~projected_map/ground (nullopt: none / not found yet).
+  std::optional<double> groundLevel(const octomap::AbstractOccupancyOcTree& tree);
   bool resetService(std_srvs::Empty::Request&, std_srvs::Empty::Response&);
   bool clearBbxService(BoundingBoxQuery::Request& request, BoundingBoxQuery::Response&);
   bool saveMapService(SaveMap::Request& request, SaveMap::Response& response);
@@ -50,6 +55,8 @@ class OctomapNodelet : public nodelet::Nodelet {
   std::string config_error_;
   std::unique_ptr<carve::mapping::OctomapMapper> mapper_;
   carve::mapping::OccupancyGrid2D grid_;
+  std::optional<double> grid_ground_z_;  // the ground level grid_ was projected with
+  std::optional<double> ground_z_;       // the last estimate, for diagnostics (stats_mutex_)
 
   std::shared_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
@@ -225,14 +232,30 @@ void OctomapNodelet::publishRenderings(const carve::mapping::MapChanges& changes
       centers_pub_.publish(toCentersCloud(voxels, header));
     }
     if (grid_pub_.getNumSubscribers() > 0 || config_.latch) {
-      if (grid_.empty()) {
-        grid_ = carve::mapping::projectMap(tree, config_.projection);
+      carve::mapping::ProjectionConfig projection = config_.projection;
+      projection.ground_z_m = groundLevel(tree);
+      // A new ground level moves the height band: every column must be projected again.
+      const bool moved = projection.ground_z_m.has_value() != grid_ground_z_.has_value() ||
+                         (projection.ground_z_m &&
+                          std::abs(*projection.ground_z_m - *grid_ground_z_) > 1e-9);
+      if (grid_.empty() || moved) {
+        grid_ = carve::mapping::projectMap(tree, projection);
       } else {
-        carve::mapping::updateProjectedMap(tree, config_.projection, changes, &grid_);
+        carve::mapping::updateProjectedMap(tree, projection, changes, &grid_);
       }
+      grid_ground_z_ = projection.ground_z_m;
       grid_pub_.publish(toOccupancyGrid(grid_, header));
     }
   });
+}
+
+std::optional<double> OctomapNodelet::groundLevel(const octomap::AbstractOccupancyOcTree& tree) {
+  if (config_.projected_ground == "none") return std::nullopt;
+  if (config_.projected_ground == "zero") return 0.0;
+  const auto ground = carve::mapping::estimateGroundLevel(tree);
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  ground_z_ = ground;
+  return ground;
 }
 
 bool OctomapNodelet::resetService(std_srvs::Empty::Request&, std_srvs::Empty::Response&) {
@@ -242,6 +265,7 @@ bool OctomapNodelet::resetService(std_srvs::Empty::Request&, std_srvs::Empty::Re
   }
   mapper_->reset();
   grid_ = carve::mapping::OccupancyGrid2D();
+  grid_ground_z_.reset();
   NODELET_INFO("map reset");
   return true;
 }
@@ -285,6 +309,9 @@ void OctomapNodelet::produceDiagnostics(diagnostic_updater::DiagnosticStatusWrap
   status.add("last insert (ms)", last_insert_ms_);
   status.add("last publish (ms)", last_publish_ms_);
   status.add("rebuilds", mapper_->rebuildsCompleted());
+  if (config_.projected_ground == "auto") {
+    status.add("projected_map ground z", ground_z_ ? std::to_string(*ground_z_) : "not found yet");
+  }
   if (!last_problem_.empty()) status.add("last problem", last_problem_);
   if (clouds_inserted_ == 0) {
     status.summary(diagnostic_msgs::DiagnosticStatus::WARN,

@@ -13,7 +13,7 @@
 namespace carve_ros {
 
 WindowPublisher::WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& config)
-    : config_(config) {
+    : config_(config), anchor_(resolvedMapAlignment(config)) {
   depth_pub_ = nh.advertise<sensor_msgs::Image>(topics::kDepth, 4);
   confidence_pub_ = nh.advertise<sensor_msgs::Image>(topics::kDepthConfidence, 4);
   info_pub_ = nh.advertise<sensor_msgs::CameraInfo>(topics::kDepthCameraInfo, 4);
@@ -26,7 +26,35 @@ WindowPublisher::WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& 
 
 void WindowPublisher::reset() {
   path_.poses.clear();
+  anchor_.reset();
   last_tf_stamp_ = ros::Time();
+}
+
+void WindowPublisher::anchorMap(const carve::stream::WindowResult& window,
+                                const std::string& camera_frame) {
+  const bool was_anchored = anchor_.anchored();
+  std::optional<Eigen::Isometry3d> T_odom_camera;
+  if (anchor_.mode() == carve::stream::MapAlignment::kOdom && tf_buffer_ && !window.frames.empty()) {
+    ros::Time stamp;
+    stamp.fromNSec(static_cast<std::uint64_t>(window.frames.front().stamp_ns));
+    try {
+      T_odom_camera = fromTransform(
+          tf_buffer_->lookupTransform(config_.odom_frame, camera_frame, stamp, ros::Duration(0.2))
+              .transform);
+    } catch (const tf2::TransformException& e) {
+      ROS_WARN("map_alignment odom: no %s -> %s at the first frame (%s); the map is levelled "
+               "by gravity instead",
+               config_.odom_frame.c_str(), camera_frame.c_str(), e.what());
+    }
+  }
+  anchor_.observe(window, T_odom_camera);
+  if (!was_anchored && anchor_.anchored()) {
+    const Eigen::Vector3d up = anchor_.T_map_chain().linear().transpose().col(2);
+    ROS_INFO("map frame '%s' fixed (%s): up in the pipeline's frame = (%.3f, %.3f, "
+             "%.3f), %d horizontal-surface normals agree",
+             config_.map_frame.c_str(), carve::stream::mapAlignmentName(anchor_.mode()).c_str(),
+             up.x(), up.y(), up.z(), anchor_.supportingNormals());
+  }
 }
 
 void WindowPublisher::publishTransform(const Eigen::Isometry3d& T_map_camera,
@@ -70,8 +98,13 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
   summary->rejected = window.rejected;
   summary->reject_reason = window.reason;
   summary->inference_ms = window.inference_ms;
+  summary->alignment_ms = window.alignment_ms;
+  summary->output_ms = window.output_ms;
 
+  anchorMap(window, camera_frame);
+  const Eigen::Isometry3d T_map_chain = anchor_.T_map_chain();
   for (const auto& frame : window.frames) {
+    const Eigen::Isometry3d T_map_camera = T_map_chain * frame.T_W_C;
     std_msgs::Header header;
     header.stamp.fromNSec(static_cast<std::uint64_t>(frame.stamp_ns));
     header.frame_id = camera_frame;
@@ -86,10 +119,10 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
     geometry_msgs::PoseStamped pose;
     pose.header.stamp = header.stamp;
     pose.header.frame_id = config_.map_frame;
-    pose.pose = toPose(frame.T_W_C);
+    pose.pose = toPose(T_map_camera);
     pose_pub_.publish(boost::make_shared<geometry_msgs::PoseStamped>(pose));
     path_.poses.push_back(pose);
-    publishTransform(frame.T_W_C, header.stamp, camera_frame);
+    publishTransform(T_map_camera, header.stamp, camera_frame);
 
     summary->frame_stamps.push_back(header.stamp);
     summary->poses.push_back(pose.pose);

@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """CarveNodelet + OctomapNodelet in one manager on the real 7-Scenes bag (ground-truth engine):
-the map topics arrive, ~save_map writes a file OctoMap's own tools read, ~reset empties the map,
-and the trajectory matches the bag's ground truth."""
+the map topics arrive, projected_map marks the floor free and the walls occupied, ~save_map
+writes a file OctoMap's own tools read, ~reset empties the map, and the trajectory matches the
+bag's ground truth."""
 import os
 import subprocess
 import tempfile
@@ -12,7 +13,7 @@ import numpy as np
 import rospy
 import rostest
 from nav_msgs.msg import OccupancyGrid
-from sensor_msgs.msg import PointCloud2
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_srvs.srv import Empty
 from visualization_msgs.msg import MarkerArray
 
@@ -21,11 +22,40 @@ from carve_ros.msg import Octomap
 from carve_ros.srv import SaveMap
 
 
+def quaternion_matrix(q):
+    x, y, z, w = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def points_and_normals(depth, K, stride=4):
+    """Camera-frame points and unit normals (central differences) of a depth image."""
+    d = depth[::stride, ::stride].astype(np.float64)
+    v, u = np.mgrid[0:d.shape[0], 0:d.shape[1]] * float(stride)
+    p = np.stack([(u - K[2]) / K[0] * d, (v - K[5]) / K[4] * d, d], -1)
+    n = np.cross(p[1:-1, 2:] - p[1:-1, :-2], p[2:, 1:-1] - p[:-2, 1:-1])
+    n /= np.linalg.norm(n, axis=-1, keepdims=True)
+    p, n = p[1:-1, 1:-1].reshape(-1, 3), n.reshape(-1, 3)
+    ok = np.isfinite(p).all(1) & np.isfinite(n).all(1) & (p[:, 2] > 0)
+    return p[ok], n[ok]
+
+
 class OctomapRealBagTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         cls.rec = OutputRecorder()
         cls.latest = {}
+        cls.depth_images = {}  # stamp (ns) -> published depth (float32 metres)
+        cls.depth_info = {}
+
+        def on_depth(msg):
+            cls.depth_images[msg.header.stamp.to_nsec()] = np.frombuffer(msg.data, np.float32).reshape(
+                msg.height, msg.width)
+
+        rospy.Subscriber("depth", Image, on_depth, queue_size=50)
+        rospy.Subscriber("depth/camera_info", CameraInfo,
+                         lambda msg: cls.depth_info.__setitem__(msg.header.stamp.to_nsec(), msg.K), queue_size=50)
         for topic, kind in [("octomap_binary", Octomap), ("octomap_full", Octomap),
                             ("occupied_cells_vis_array", MarkerArray),
                             ("octomap_point_cloud_centers", PointCloud2), ("projected_map", OccupancyGrid)]:
@@ -46,14 +76,52 @@ class OctomapRealBagTest(unittest.TestCase):
         self.assertAlmostEqual(binary.resolution, 0.05)
         self.assertGreater(len(binary.data), 1000)
         self.assertGreater(self.latest["octomap_point_cloud_centers"].width, 100)
+
+    def test_1b_projected_map_floor_free_walls_occupied(self):
+        """The map frame is levelled by gravity (map_alignment auto), the ground level found in the
+        map, so projected_map is a floor plan: floor seen from above free, walls occupied. Floor and
+        walls are told apart here by the published depth's own normals in the map frame."""
         grid = self.latest["projected_map"]
-        cells = np.array(grid.data)
-        # The map frame is the first camera's optical frame (z = viewing direction, no gravity),
-        # so the projection along z is bounded by occupancy_max_z = 1.5 m: free space in front of
-        # the camera, occupied where surfaces come closer.
-        stats = "free %d, occupied %d, unknown %d" % ((cells == 0).sum(), (cells == 100).sum(), (cells == -1).sum())
-        self.assertGreater((cells == 0).sum(), 10, "too few free cells in projected_map: " + stats)
-        self.assertGreater((cells == 100).sum(), 100, "too few occupied cells in projected_map: " + stats)
+        cells = np.array(grid.data, dtype=np.int16).reshape(grid.info.height, grid.info.width)
+        points, normals = [], []
+        for stamp, depth in sorted(self.depth_images.items()):
+            if stamp not in self.rec.poses or stamp not in self.depth_info:
+                continue
+            (t, q) = self.rec.poses[stamp]
+            R = quaternion_matrix(q)
+            p, n = points_and_normals(depth, self.depth_info[stamp])
+            points.append(p @ R.T + np.array(t))
+            normals.append(n @ R.T)
+        self.assertGreater(len(points), 20, "too few depth images with poses")
+        points, normals = np.concatenate(points), np.concatenate(normals)
+        up = np.abs(normals[:, 2])
+        horizontal, vertical = up > np.cos(np.radians(15)), up < np.sin(np.radians(10))
+        # A levelled map: a good share of the surfaces face straight up or down.
+        self.assertGreater(horizontal.mean(), 0.15, "map frame does not look levelled")
+        z = points[:, 2]
+        floor_z = np.percentile(z[horizontal], 5)
+        floor = horizontal & (z < floor_z + 0.12)
+        obstacle = ~floor & (z > floor_z + 0.15) & (z < floor_z + 1.9)
+
+        def cell_set(mask):
+            ix = np.floor((points[mask, 0] - grid.info.origin.position.x) / grid.info.resolution).astype(int)
+            iy = np.floor((points[mask, 1] - grid.info.origin.position.y) / grid.info.resolution).astype(int)
+            inside = (ix >= 0) & (iy >= 0) & (ix < grid.info.width) & (iy < grid.info.height)
+            return set(zip(iy[inside], ix[inside]))
+
+        obstacle_cells = cell_set(obstacle)
+        floor_cells = cell_set(floor) - obstacle_cells  # floor under a table is rightly occupied
+        wall_cells = cell_set(vertical & obstacle)
+        self.assertGreater(len(floor_cells), 150, "too little floor seen")
+        self.assertGreater(len(wall_cells), 100, "too little wall seen")
+        floor_free = np.mean([cells[c] == 0 for c in floor_cells])
+        walls_occupied = np.mean([cells[c] == 100 for c in wall_cells])
+        stats = ("projected_map: %.1f %% of %d floor cells free, %.1f %% of %d wall cells occupied "
+                 "(floor %.2f m below the first camera)" % (100 * floor_free, len(floor_cells),
+                                                            100 * walls_occupied, len(wall_cells), -floor_z))
+        print(stats, flush=True)
+        self.assertGreater(floor_free, 0.85, stats)
+        self.assertGreater(walls_occupied, 0.75, stats)
 
     def test_2_trajectory_matches_ground_truth(self):
         est, gt = [], []

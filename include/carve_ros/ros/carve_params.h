@@ -6,6 +6,7 @@
 #include <ros/node_handle.h>
 
 #include "carve_ros/core/stream/engine_factory.h"
+#include "carve_ros/core/stream/map_alignment.h"
 #include "carve_ros/core/stream/pipeline.h"
 #include "carve_ros/ros/param_table.h"
 
@@ -19,6 +20,9 @@ struct CarveNodeletConfig {
   std::string odom_frame;    // set with base_frame to publish map->odom through the robot's TF
   std::string base_frame;
   bool publish_tf = true;
+  // How the map frame sits on the first camera: auto (odom when odom_frame is set, else
+  // gravity), gravity, odom or camera (carve::stream::MapAlignment).
+  std::string map_alignment = "auto";
 
   // Engine: kind (network | groundtruth), weights, config, key_mapping, device, dtype,
   // threads, corrupt; handed as it is to carve::stream::makeWindowEngine.
@@ -47,6 +51,9 @@ const std::vector<ParamEntry<CarveNodeletConfig>>& carveNodeletParams();
 // Reads every entry of the table from pnh (defaults where unset). Invalid enum names are
 // reported in *error (first one), the rest of the config is still read.
 CarveNodeletConfig loadCarveNodeletConfig(const ros::NodeHandle& pnh, std::string* error);
+
+// map_alignment with "auto" resolved. Call on a validated config.
+carve::stream::MapAlignment resolvedMapAlignment(const CarveNodeletConfig& config);
 
 // Empty when the config is usable, else one line naming the parameter and the problem.
 std::string validate(const CarveNodeletConfig& config);

@@ -21,7 +21,10 @@ struct OctomapNodeletConfig {
   int queue_size = 8;             // clouds waiting for integration (oldest dropped beyond)
   std::string save_path = "map.bt";  // ~save_map with an empty path writes here
   carve::mapping::OctomapMapper::Config mapper;
-  carve::mapping::ProjectionConfig projection;
+  carve::mapping::ProjectionConfig projection;  // ground_z_m is set at run time (see ground)
+  // projected_map's ground level: auto (estimated from the map), zero (map z = 0, e.g. a map
+  // anchored to a robot's odom) or none (octomap_server: only occupancy_min_z / _max_z apply).
+  std::string projected_ground = "auto";
 
   OctomapNodeletConfig() {
     mapper.integrator.max_range_m = 5.0;  // a monocular depth map is unreliable far away

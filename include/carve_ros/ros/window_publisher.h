@@ -8,6 +8,7 @@
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_broadcaster.h>
 
+#include "carve_ros/core/stream/map_alignment.h"
 #include "carve_ros/core/stream/pipeline.h"
 #include "carve_ros/ros/carve_params.h"
 
@@ -15,8 +16,9 @@ namespace carve_ros {
 
 // Turns the pipeline's window results into messages: depth, confidence, CameraInfo, organised
 // cloud, pose, path, the Window summary and TF (map -> camera, or map -> odom through the
-// robot's tree). Every message is stamped with its source image's stamp; a transform is never
-// sent twice with the same stamp.
+// robot's tree). Poses are re-expressed in the map frame that ~map_alignment asks for (fixed by
+// the first window of each chain). Every message is stamped with its source image's stamp; a
+// transform is never sent twice with the same stamp.
 class WindowPublisher {
  public:
   WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& config);
@@ -26,9 +28,10 @@ class WindowPublisher {
   // Returns the wall time spent converting and publishing, in ms.
   double publish(const carve::stream::WindowResult& window, const std::string& camera_frame,
                  const carve::stream::ScaleEstimate& scale);
-  void reset();  // clears the path and the TF stamp memory
+  void reset();  // clears the path, the map anchor and the TF stamp memory
 
  private:
+  void anchorMap(const carve::stream::WindowResult& window, const std::string& camera_frame);
   void publishTransform(const Eigen::Isometry3d& T_map_camera, const ros::Time& stamp,
                         const std::string& camera_frame);
 
@@ -37,6 +40,7 @@ class WindowPublisher {
       window_pub_;
   tf2_ros::TransformBroadcaster tf_broadcaster_;
   std::shared_ptr<tf2_ros::Buffer> tf_buffer_;
+  carve::stream::MapAnchor anchor_;
   nav_msgs::Path path_;
   ros::Time last_tf_stamp_;
 };

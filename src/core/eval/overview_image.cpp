@@ -5,6 +5,8 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "carve_ros/core/geometry/gravity.h"
+
 namespace carve::eval {
 namespace {
 
@@ -14,12 +16,9 @@ const cv::Scalar kText(30, 30, 30);
 constexpr int kMapSize = 620;
 constexpr int kStripHeight = 150;
 
-// Orthonormal basis (right, forward, up) with up = mean camera up (optical y points down).
+// Orthonormal basis (right, forward, up), up estimated from the cameras' axes.
 Eigen::Matrix3d topDownBasis(const std::vector<Eigen::Isometry3d>& poses) {
-  Eigen::Vector3d up = Eigen::Vector3d::Zero();
-  for (const auto& T : poses) up -= T.rotation().col(1);
-  if (up.norm() < 1e-9) up = Eigen::Vector3d::UnitZ();
-  up.normalize();
+  const Eigen::Vector3d up = geometry::estimateUpFromCameras(poses);
   Eigen::Vector3d seed =
       std::abs(up.x()) < 0.9 ? Eigen::Vector3d::UnitX() : Eigen::Vector3d::UnitY();
   const Eigen::Vector3d right = (seed - seed.dot(up) * up).normalized();

@@ -1,5 +1,6 @@
 #include "carve_ros/core/geometry/robust_loss.h"
 
+#include "carve_ros/core/common/enum_names.h"
 #include "carve_ros/core/common/error.h"
 
 namespace carve::geometry {
@@ -15,20 +16,10 @@ const std::vector<std::pair<std::string, RobustLoss>>& robustLossNames() {
 }
 
 RobustLoss robustLossFromName(const std::string& name) {
-  std::string valid;
-  for (const auto& [n, loss] : robustLossNames()) {
-    if (n == name) return loss;
-    valid += (valid.empty() ? "" : ", ") + n;
-  }
-  throw Error("robust loss: unknown name '" + name + "', expected one of: " + valid);
+  return enumFromName(robustLossNames(), name, "robust loss");
 }
 
-std::string robustLossName(RobustLoss loss) {
-  for (const auto& [n, l] : robustLossNames()) {
-    if (l == loss) return n;
-  }
-  return "unknown";
-}
+std::string robustLossName(RobustLoss loss) { return enumName(robustLossNames(), loss); }
 
 double robustWeight(RobustLoss loss, double residual, double c) {
   const double r = residual < 0.0 ? -residual : residual;

@@ -16,10 +16,11 @@ template <typename Tree, typename It>
 void paintLeaves(const Tree& t, It begin, It end, const ProjectionConfig& config, int x0, int x1,
                  int y0, int y1, OccupancyGrid2D* grid) {
   const unsigned max_depth = t.getTreeDepth();
+  const double min_z = config.minZ(), max_z = config.maxZ();
   for (auto it = begin; it != end; ++it) {
     const double z = it.getZ();
     const double half = 0.5 * it.getSize();
-    if (!(z + half > config.occupancy_min_z_m && z - half < config.occupancy_max_z_m)) continue;
+    if (!(z + half > min_z && z - half < max_z)) continue;
     const bool occupied = t.isNodeOccupied(*it);
     const int span = 1 << (max_depth - it.getDepth());
     const octomap::OcTreeKey key = it.getIndexKey();
@@ -41,6 +42,14 @@ void paintLeaves(const Tree& t, It begin, It end, const ProjectionConfig& config
 }
 
 }  // namespace
+
+double ProjectionConfig::minZ() const {
+  return ground_z_m ? std::max(occupancy_min_z_m, *ground_z_m + min_height_m) : occupancy_min_z_m;
+}
+
+double ProjectionConfig::maxZ() const {
+  return ground_z_m ? std::min(occupancy_max_z_m, *ground_z_m + max_height_m) : occupancy_max_z_m;
+}
 
 std::int8_t OccupancyGrid2D::valueAt(double x_m, double y_m) const {
   const int x = static_cast<int>(std::floor((x_m - origin_W.x()) / resolution_m));

@@ -6,6 +6,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "carve_ros/core/common/enum_names.h"
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/geometry/rotation.h"
 #include "carve_ros/core/geometry/unprojection.h"
@@ -14,17 +15,6 @@
 namespace carve::stream {
 
 namespace {
-
-template <typename E>
-E fromName(const std::vector<std::pair<std::string, E>>& names, const std::string& name,
-           const char* what) {
-  std::string valid;
-  for (const auto& [n, e] : names) {
-    if (n == name) return e;
-    valid += (valid.empty() ? "" : ", ") + n;
-  }
-  throw Error(std::string(what) + ": unknown name '" + name + "', expected one of: " + valid);
-}
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
@@ -56,7 +46,7 @@ const std::vector<std::pair<std::string, DepthResolution>>& depthResolutionNames
 }
 
 DepthResolution depthResolutionFromName(const std::string& name) {
-  return fromName(depthResolutionNames(), name, "depth resolution");
+  return enumFromName(depthResolutionNames(), name, "depth resolution");
 }
 
 const std::vector<std::pair<std::string, ConfidenceThreshold>>& confidenceThresholdNames() {
@@ -67,7 +57,7 @@ const std::vector<std::pair<std::string, ConfidenceThreshold>>& confidenceThresh
 }
 
 ConfidenceThreshold confidenceThresholdFromName(const std::string& name) {
-  return fromName(confidenceThresholdNames(), name, "confidence threshold mode");
+  return enumFromName(confidenceThresholdNames(), name, "confidence threshold mode");
 }
 
 std::string FrameOutputConfig::validate() const {

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "carve_ros/core/common/enum_names.h"
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/common/log.h"
 #include "carve_ros/core/geometry/umeyama.h"
@@ -21,20 +22,10 @@ const std::vector<std::pair<std::string, ScaleMode>>& scaleModeNames() {
 }
 
 ScaleMode scaleModeFromName(const std::string& name) {
-  std::string valid;
-  for (const auto& [n, m] : scaleModeNames()) {
-    if (n == name) return m;
-    valid += (valid.empty() ? "" : ", ") + n;
-  }
-  throw Error("scale mode: unknown name '" + name + "', expected one of: " + valid);
+  return enumFromName(scaleModeNames(), name, "scale mode");
 }
 
-std::string scaleModeName(ScaleMode mode) {
-  for (const auto& [n, m] : scaleModeNames()) {
-    if (m == mode) return n;
-  }
-  return "unknown";
-}
+std::string scaleModeName(ScaleMode mode) { return enumName(scaleModeNames(), mode); }
 
 std::string MetricScaleConfig::validate() const {
   std::ostringstream why;

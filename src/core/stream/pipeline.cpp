@@ -6,6 +6,7 @@
 #include <set>
 #include <sstream>
 
+#include "carve_ros/core/common/enum_names.h"
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/common/log.h"
 #include "carve_ros/core/geometry/rotation.h"
@@ -55,20 +56,10 @@ const std::vector<std::pair<std::string, OverlapPolicy>>& overlapPolicyNames() {
 }
 
 OverlapPolicy overlapPolicyFromName(const std::string& name) {
-  std::string valid;
-  for (const auto& [n, p] : overlapPolicyNames()) {
-    if (n == name) return p;
-    valid += (valid.empty() ? "" : ", ") + n;
-  }
-  throw Error("overlap policy: unknown name '" + name + "', expected one of: " + valid);
+  return enumFromName(overlapPolicyNames(), name, "overlap policy");
 }
 
-std::string overlapPolicyName(OverlapPolicy policy) {
-  for (const auto& [n, p] : overlapPolicyNames()) {
-    if (p == policy) return n;
-  }
-  return "unknown";
-}
+std::string overlapPolicyName(OverlapPolicy policy) { return enumName(overlapPolicyNames(), policy); }
 
 std::string PipelineConfig::validate() const {
   std::string out;

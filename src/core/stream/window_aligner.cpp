@@ -4,6 +4,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "carve_ros/core/common/enum_names.h"
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/geometry/robust_sim3.h"
 #include "carve_ros/core/geometry/rotation.h"
@@ -21,20 +22,10 @@ const std::vector<std::pair<std::string, AlignMethod>>& alignMethodNames() {
 }
 
 AlignMethod alignMethodFromName(const std::string& name) {
-  std::string valid;
-  for (const auto& [n, m] : alignMethodNames()) {
-    if (n == name) return m;
-    valid += (valid.empty() ? "" : ", ") + n;
-  }
-  throw Error("alignment method: unknown name '" + name + "', expected one of: " + valid);
+  return enumFromName(alignMethodNames(), name, "alignment method");
 }
 
-std::string alignMethodName(AlignMethod method) {
-  for (const auto& [n, m] : alignMethodNames()) {
-    if (m == method) return n;
-  }
-  return "unknown";
-}
+std::string alignMethodName(AlignMethod method) { return enumName(alignMethodNames(), method); }
 
 std::string WindowAlignerConfig::validate() const {
   std::ostringstream why;

@@ -2,6 +2,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <vector>
 
 #include <octomap/AbstractOccupancyOcTree.h>
@@ -34,10 +35,18 @@ struct OccupancyGrid2D {
   int min_key_y = 0;
 };
 
-// octomap_server's occupancy_min_z / occupancy_max_z: leaves reaching into (min, max) project.
+// Which leaves project: those reaching into octomap_server's (occupancy_min_z, occupancy_max_z)
+// and, when the ground level is known, into (ground + min_height, ground + max_height), so the
+// floor itself is no obstacle and a ceiling none either.
 struct ProjectionConfig {
   double occupancy_min_z_m = -std::numeric_limits<double>::infinity();
   double occupancy_max_z_m = std::numeric_limits<double>::infinity();
+  std::optional<double> ground_z_m;
+  double min_height_m = 0.1;
+  double max_height_m = 2.0;
+
+  double minZ() const;  // the band both limits leave
+  double maxZ() const;
 };
 
 // Projects the map down like octomap_server's projected_map: a column with any occupied leaf in

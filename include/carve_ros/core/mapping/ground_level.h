@@ -1,0 +1,21 @@
+#pragma once
+
+#include <optional>
+
+#include <octomap/AbstractOccupancyOcTree.h>
+
+namespace carve::mapping {
+
+struct GroundLevelOptions {
+  double min_fraction = 0.2;  // a ground layer holds at least this share of the fullest layer
+  int min_cells = 50;         // ... and at least this many occupied cells (finest resolution)
+};
+
+// Height (map z, metres) of the ground in a gravity-aligned map (z up): the lowest horizontal
+// layer of occupied cells that is a substantial surface rather than stray points below the
+// floor, taken at its fullest cell layer (a noisy floor spans two or three). nullopt when no
+// layer qualifies (an empty map, or no floor seen yet). Throws for unsupported tree types.
+std::optional<double> estimateGroundLevel(const octomap::AbstractOccupancyOcTree& tree,
+                                          const GroundLevelOptions& options = {});
+
+}  // namespace carve::mapping
