@@ -32,6 +32,7 @@ void usage(std::ostream& out) {
   --align METHOD                   window alignment (see README) [median_scale_points]
   --scale-mode none|fixed|metric_depth|external_trajectory  [none; the last two use the dataset's ground truth]
   --fixed-scale X
+  --map-alignment gravity|camera   map frame: z up at the first camera, or its optical frame [gravity]
   --frames A:B        only frames A (inclusive) to B (exclusive)
   --resolution M      OctoMap voxel size in metres [0.05]   --max-range M  [4.0]
   --octomap FILE      where to write the map [OUT/map.bt]   --no-map  skip the OctoMap
@@ -84,6 +85,8 @@ int main(int argc, char** argv) {
         options.align = value();
       else if (arg == "--scale-mode")
         options.scale_mode = value();
+      else if (arg == "--map-alignment")
+        options.map_alignment = value();
       else if (arg == "--fixed-scale")
         options.fixed_scale = std::stod(value());
       else if (arg == "--frames")

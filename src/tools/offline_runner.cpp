@@ -27,6 +27,7 @@
 #include "carve_ros/core/mapping/octomap_mapper.h"
 #include "carve_ros/core/mapping/point_cloud.h"
 #include "carve_ros/core/stream/engine_factory.h"
+#include "carve_ros/core/stream/map_alignment.h"
 #include "carve_ros/core/stream/pipeline.h"
 
 namespace carve::tools {
@@ -186,6 +187,10 @@ OfflineSummary OfflineRunner::run(const std::function<bool()>& interrupted) {
   config.keyframes.min_disparity_px = options_.keyframe_disparity_px;
   config.alignment.method = stream::alignMethodFromName(options_.align);
   config.scale.mode = stream::scaleModeFromName(options_.scale_mode);
+  if (stream::mapAlignmentFromName(options_.map_alignment) == stream::MapAlignment::kOdom) {
+    throw Error("--map-alignment odom needs a robot's odometry (CarveNodelet only); use gravity "
+                "or camera");
+  }
   config.scale.fixed_scale = options_.fixed_scale;
   config.output.resolution = stream::DepthResolution::kOriginal;
   stream::Pipeline pipeline(config, *engine);
@@ -207,8 +212,12 @@ OfflineSummary OfflineRunner::run(const std::function<bool()>& interrupted) {
   double inference_ms = 0.0, alignment_ms = 0.0;
   bool gt_depth_written = false;
 
+  // Trajectory, cloud and map in the map frame the nodelet would publish.
+  stream::MapAnchor anchor(stream::mapAlignmentFromName(options_.map_alignment));
   auto handle = [&](const std::vector<stream::WindowResult>& results) {
     for (const auto& w : results) {
+      anchor.observe(w);
+      const Eigen::Isometry3d T_map_chain = anchor.T_map_chain();
       ++windows_total;
       windows_rejected += w.rejected ? 1 : 0;
       inference_ms += w.inference_ms;
@@ -217,7 +226,8 @@ OfflineSummary OfflineRunner::run(const std::function<bool()>& interrupted) {
       for (const auto& f : w.frames) {
         ++outputs;
         const double stamp_s = f.stamp_ns * 1e-9;
-        estimated.push_back({stamp_s, f.T_W_C});
+        const Eigen::Isometry3d T_map_C = T_map_chain * f.T_W_C;
+        estimated.push_back({stamp_s, T_map_C});
         const geometry::PinholeCamera& cam = f.camera_original;
         intrinsics.push_back({{"index", f.index},
                               {"name", f.name},
@@ -236,11 +246,11 @@ OfflineSummary OfflineRunner::run(const std::function<bool()>& interrupted) {
         std::snprintf(name, sizeof(name), "%06lld.png", static_cast<long long>(f.index));
         if (options_.write_depth)
           cv::imwrite((out / "depth" / name).string(), depthToMillimetres(f.depth));
-        appendWorldPoints(f.depth, f.camera, f.rgb, f.T_W_C, kCloudStride, &cloud);
+        appendWorldPoints(f.depth, f.camera, f.rgb, T_map_C, kCloudStride, &cloud);
         if (mapper) {
           mapping::PointCloud cloud_C =
               mapping::depthToPointCloud(f.depth, f.camera, f.rgb, kMapStride);
-          mapper->insertKeyframe(f.keyframe_id, cloud_C, f.T_W_C);
+          mapper->insertKeyframe(f.keyframe_id, cloud_C, T_map_C);
         }
         if (f.index >= 0 && static_cast<std::size_t>(f.index) % strip_every == 0 &&
             strip.size() < kStripFrames) {
@@ -361,7 +371,11 @@ OfflineSummary OfflineRunner::run(const std::function<bool()>& interrupted) {
       point = ate.S_gt_est.apply(point.cast<double>()).cast<float>();
     for (const auto& p : ground_truth) gt_poses.push_back(p.T_W_C);
     if (!gt_cloud.points.empty() && !cloud.points.empty()) {
-      const eval::CloudResult c = eval::evaluateClouds(gt_cloud, cloud);
+      // In the ground truth's frame first (the map frame is levelled, the ground truth's is not);
+      // evaluateClouds then refines the alignment as before.
+      eval::PointCloud cloud_gt_frame = cloud;
+      cloud_gt_frame.points = overview_points;
+      const eval::CloudResult c = eval::evaluateClouds(gt_cloud, cloud_gt_frame);
       report["cloud"] = {{"chamfer_l1", c.chamfer_l1},     {"accuracy", c.accuracy},
                          {"completion", c.completion},     {"fscore_5cm", c.fscore_5cm},
                          {"fscore_25cm", c.fscore_25cm},   {"fscore_50cm", c.fscore_50cm},
