@@ -25,8 +25,8 @@
 
 #include "carve_ros/BoundingBoxQuery.h"
 #include "carve_ros/SaveMap.h"
-#include "carve_ros/core/mapping/occupied_voxels.h"
 #include "carve_ros/core/mapping/ground_level.h"
+#include "carve_ros/core/mapping/occupied_voxels.h"
 #include "carve_ros/core/mapping/projected_map.h"
 #include "carve_ros/ros/conversions.h"
 #include "carve_ros/ros/map_conversions.h"
@@ -235,9 +235,9 @@ void OctomapNodelet::publishRenderings(const carve::mapping::MapChanges& changes
       carve::mapping::ProjectionConfig projection = config_.projection;
       projection.ground_z_m = groundLevel(tree);
       // A new ground level moves the height band: every column must be projected again.
-      const bool moved = projection.ground_z_m.has_value() != grid_ground_z_.has_value() ||
-                         (projection.ground_z_m &&
-                          std::abs(*projection.ground_z_m - *grid_ground_z_) > 1e-9);
+      const bool moved =
+          projection.ground_z_m.has_value() != grid_ground_z_.has_value() ||
+          (projection.ground_z_m && std::abs(*projection.ground_z_m - *grid_ground_z_) > 1e-9);
       if (grid_.empty() || moved) {
         grid_ = carve::mapping::projectMap(tree, projection);
       } else {

@@ -34,7 +34,8 @@ void WindowPublisher::anchorMap(const carve::stream::WindowResult& window,
                                 const std::string& camera_frame) {
   const bool was_anchored = anchor_.anchored();
   std::optional<Eigen::Isometry3d> T_odom_camera;
-  if (anchor_.mode() == carve::stream::MapAlignment::kOdom && tf_buffer_ && !window.frames.empty()) {
+  if (anchor_.mode() == carve::stream::MapAlignment::kOdom && tf_buffer_ &&
+      !window.frames.empty()) {
     ros::Time stamp;
     stamp.fromNSec(static_cast<std::uint64_t>(window.frames.front().stamp_ns));
     try {
@@ -42,18 +43,20 @@ void WindowPublisher::anchorMap(const carve::stream::WindowResult& window,
           tf_buffer_->lookupTransform(config_.odom_frame, camera_frame, stamp, ros::Duration(0.2))
               .transform);
     } catch (const tf2::TransformException& e) {
-      ROS_WARN("map_alignment odom: no %s -> %s at the first frame (%s); the map is levelled "
-               "by gravity instead",
-               config_.odom_frame.c_str(), camera_frame.c_str(), e.what());
+      ROS_WARN(
+          "map_alignment odom: no %s -> %s at the first frame (%s); the map is levelled "
+          "by gravity instead",
+          config_.odom_frame.c_str(), camera_frame.c_str(), e.what());
     }
   }
   anchor_.observe(window, T_odom_camera);
   if (!was_anchored && anchor_.anchored()) {
     const Eigen::Vector3d up = anchor_.T_map_chain().linear().transpose().col(2);
-    ROS_INFO("map frame '%s' fixed (%s): up in the pipeline's frame = (%.3f, %.3f, "
-             "%.3f), %d horizontal-surface normals agree",
-             config_.map_frame.c_str(), carve::stream::mapAlignmentName(anchor_.mode()).c_str(),
-             up.x(), up.y(), up.z(), anchor_.supportingNormals());
+    ROS_INFO(
+        "map frame '%s' fixed (%s): up in the pipeline's frame = (%.3f, %.3f, "
+        "%.3f), %d horizontal-surface normals agree",
+        config_.map_frame.c_str(), carve::stream::mapAlignmentName(anchor_.mode()).c_str(), up.x(),
+        up.y(), up.z(), anchor_.supportingNormals());
   }
 }
 

@@ -150,10 +150,11 @@ class LatencyProbe {
       return v.empty() ? 0.0 : carve::geometry::percentile(v, p);
     };
 
-    std::printf("carve nodelet latency: %zu windows (%zu frames), %d rejected, %d tail (flush), "
-                "%zu images, frame period %.1f ms, window period %.1f ms\n",
-                samples_.size(), frames_, rejected_, flushed_, image_walls_.size(), frame_period,
-                window_period);
+    std::printf(
+        "carve nodelet latency: %zu windows (%zu frames), %d rejected, %d tail (flush), "
+        "%zu images, frame period %.1f ms, window period %.1f ms\n",
+        samples_.size(), frames_, rejected_, flushed_, image_walls_.size(), frame_period,
+        window_period);
     std::printf("  %-34s %9s %9s %9s\n", "image in -> (ms)", "p50", "p95", "max");
     auto row = [&](const char* name, const std::vector<double>& v) {
       if (v.empty()) {

@@ -188,8 +188,9 @@ OfflineSummary OfflineRunner::run(const std::function<bool()>& interrupted) {
   config.alignment.method = stream::alignMethodFromName(options_.align);
   config.scale.mode = stream::scaleModeFromName(options_.scale_mode);
   if (stream::mapAlignmentFromName(options_.map_alignment) == stream::MapAlignment::kOdom) {
-    throw Error("--map-alignment odom needs a robot's odometry (CarveNodelet only); use gravity "
-                "or camera");
+    throw Error(
+        "--map-alignment odom needs a robot's odometry (CarveNodelet only); use gravity "
+        "or camera");
   }
   config.scale.fixed_scale = options_.fixed_scale;
   config.output.resolution = stream::DepthResolution::kOriginal;

@@ -19,7 +19,7 @@ struct OfflineOptions {
   std::string scale_mode = "none";
   double fixed_scale = 1.0;
   std::string map_alignment = "gravity";  // gravity | camera (odom needs a robot: nodelet only)
-  std::string frames;  // "A:B"
+  std::string frames;                     // "A:B"
   double resolution_m = 0.05;
   double max_range_m = 4.0;
   std::string octomap;  // "" = OUT/map.bt

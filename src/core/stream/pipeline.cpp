@@ -59,7 +59,9 @@ OverlapPolicy overlapPolicyFromName(const std::string& name) {
   return enumFromName(overlapPolicyNames(), name, "overlap policy");
 }
 
-std::string overlapPolicyName(OverlapPolicy policy) { return enumName(overlapPolicyNames(), policy); }
+std::string overlapPolicyName(OverlapPolicy policy) {
+  return enumName(overlapPolicyNames(), policy);
+}
 
 std::string PipelineConfig::validate() const {
   std::string out;

@@ -65,9 +65,9 @@ TEST(Gravity, NormalsOfHorizontalSurfacesSnapTheEstimate) {
     for (int i = 0; i < count; ++i)
       normals.push_back((n + Eigen::Vector3d(noise(rng), noise(rng), noise(rng))).normalized());
   };
-  add(Eigen::Vector3d::UnitZ(), 800);    // floor
-  add(-Eigen::Vector3d::UnitZ(), 200);   // a table's underside: the sign does not matter
-  add(Eigen::Vector3d::UnitX(), 1500);   // walls
+  add(Eigen::Vector3d::UnitZ(), 800);   // floor
+  add(-Eigen::Vector3d::UnitZ(), 200);  // a table's underside: the sign does not matter
+  add(Eigen::Vector3d::UnitX(), 1500);  // walls
   add(Eigen::Vector3d(0, 1, 0.05), 1500);
   const Eigen::Vector3d off = rotationFromAxisAngle(Eigen::Vector3d(0.2, 0, 0)) *
                               Eigen::Vector3d::UnitZ();  // 11.5 degrees off
