@@ -60,9 +60,16 @@ class OctomapRealBagTest(unittest.TestCase):
                             ("occupied_cells_vis_array", MarkerArray),
                             ("octomap_point_cloud_centers", PointCloud2), ("projected_map", OccupancyGrid)]:
             rospy.Subscriber(topic, kind, lambda msg, t=topic: cls.latest.__setitem__(t, msg), queue_size=2)
+        # All 30 frames, or (when the first frames passed before the nodelets had loaded, as on a
+        # cold disk cache right after a build) at least 20 and no new pose for 8 s.
         deadline = time.time() + 150
+        last_count, last_change = 0, time.time()
         while time.time() < deadline and not rospy.is_shutdown():
-            if len(cls.rec.poses) >= 28 and len(cls.latest) == 5:
+            count = len(cls.rec.poses)
+            if count != last_count:
+                last_count, last_change = count, time.time()
+            settled = count >= 20 and time.time() - last_change > 8.0
+            if (count >= 28 or settled) and len(cls.latest) == 5:
                 break
             time.sleep(0.2)
         time.sleep(2.5)  # one more publish period after the last cloud
@@ -130,6 +137,7 @@ class OctomapRealBagTest(unittest.TestCase):
                                                     rospy.Duration(1.0)).transform.translation
             est.append(p)
             gt.append((g.x, g.y, g.z))
+        self.assertGreaterEqual(len(est), 20, "too few poses published")
         ate = ate_rmse(np.array(est), np.array(gt))
         rospy.loginfo("real bag ATE (Sim(3)) over %d frames: %.6f m", len(est), ate)
         self.assertLess(ate, 0.01)
