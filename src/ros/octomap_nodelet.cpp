@@ -2,7 +2,6 @@
 // octomap_server does (same topic and parameter names), throttled and only on change, with a
 // map that can be rebuilt when poses change (the core's OctomapMapper keeps every keyframe).
 
-#include <cmath>
 #include <condition_variable>
 #include <deque>
 #include <memory>
@@ -97,11 +96,11 @@ OctomapNodelet::~OctomapNodelet() {
 void OctomapNodelet::onInit() {
   ros::NodeHandle& nh = getNodeHandle();
   ros::NodeHandle& pnh = getPrivateNodeHandle();
-  config_ = loadOctomapNodeletConfig(pnh);
+  config_ = loadOctomapNodeletConfig(pnh, &config_error_);
   for (const auto& key : unknownParams(pnh, octomapNodeletParams()))
     NODELET_WARN("unknown parameter ~%s (ignored; config/octomap.yaml lists the valid ones)",
                  key.c_str());
-  config_error_ = validate(config_);
+  if (config_error_.empty()) config_error_ = validate(config_);
 
   diagnostics_ = std::make_unique<diagnostic_updater::Updater>(nh, pnh, getName());
   diagnostics_->setHardwareID("carve");
@@ -235,10 +234,7 @@ void OctomapNodelet::publishRenderings(const carve::mapping::MapChanges& changes
       carve::mapping::ProjectionConfig projection = config_.projection;
       projection.ground_z_m = groundLevel(tree);
       // A new ground level moves the height band: every column must be projected again.
-      const bool moved =
-          projection.ground_z_m.has_value() != grid_ground_z_.has_value() ||
-          (projection.ground_z_m && std::abs(*projection.ground_z_m - *grid_ground_z_) > 1e-9);
-      if (grid_.empty() || moved) {
+      if (grid_.empty() || projection.ground_z_m != grid_ground_z_) {
         grid_ = carve::mapping::projectMap(tree, projection);
       } else {
         carve::mapping::updateProjectedMap(tree, projection, changes, &grid_);
@@ -250,8 +246,9 @@ void OctomapNodelet::publishRenderings(const carve::mapping::MapChanges& changes
 }
 
 std::optional<double> OctomapNodelet::groundLevel(const octomap::AbstractOccupancyOcTree& tree) {
-  if (config_.projected_ground == "none") return std::nullopt;
-  if (config_.projected_ground == "zero") return 0.0;
+  using carve::mapping::GroundReference;
+  if (config_.projected_ground == GroundReference::kNone) return std::nullopt;
+  if (config_.projected_ground == GroundReference::kZero) return 0.0;
   const auto ground = carve::mapping::estimateGroundLevel(tree);
   std::lock_guard<std::mutex> lock(stats_mutex_);
   ground_z_ = ground;
@@ -309,7 +306,7 @@ void OctomapNodelet::produceDiagnostics(diagnostic_updater::DiagnosticStatusWrap
   status.add("last insert (ms)", last_insert_ms_);
   status.add("last publish (ms)", last_publish_ms_);
   status.add("rebuilds", mapper_->rebuildsCompleted());
-  if (config_.projected_ground == "auto") {
+  if (config_.projected_ground == carve::mapping::GroundReference::kAuto) {
     status.add("projected_map ground z", ground_z_ ? std::to_string(*ground_z_) : "not found yet");
   }
   if (!last_problem_.empty()) status.add("last problem", last_problem_);

@@ -39,10 +39,11 @@ const std::vector<ParamEntry<O>>& octomapNodeletParams() {
       param<double, O>(
           "occupancy_max_z", [](O & c) -> auto& { return c.projection.occupancy_max_z_m; },
           "projected_map and markers only show voxels below"),
-      param<std::string, O>(
+      enumParam<carve::mapping::GroundReference, O>(
           "projected_map/ground", [](O & c) -> auto& { return c.projected_ground; },
-          "ground level of projected_map: auto (lowest horizontal layer of the map), zero "
-          "(map z = 0) or none (only occupancy_min_z / occupancy_max_z)"),
+          carve::mapping::groundReferenceNames(),
+          "ground level of projected_map: auto = the lowest horizontal layer of the map, zero = "
+          "map z 0, none = only occupancy_min_z / occupancy_max_z"),
       param<double, O>(
           "projected_map/min_height", [](O & c) -> auto& { return c.projection.min_height_m; },
           "projected_map only shows voxels this far above the ground (the floor is no obstacle)"),
@@ -82,9 +83,12 @@ const std::vector<ParamEntry<O>>& octomapNodeletParams() {
   return table;
 }
 
-OctomapNodeletConfig loadOctomapNodeletConfig(const ros::NodeHandle& pnh) {
+OctomapNodeletConfig loadOctomapNodeletConfig(const ros::NodeHandle& pnh, std::string* error) {
   OctomapNodeletConfig config;
-  for (const auto& entry : octomapNodeletParams()) entry.load(pnh, config);
+  for (const auto& entry : octomapNodeletParams()) {
+    const std::string problem = entry.load(pnh, config);
+    if (!problem.empty() && error && error->empty()) *error = problem;
+  }
   return config;
 }
 
@@ -94,9 +98,6 @@ std::string validate(const OctomapNodeletConfig& config) {
   if (config.publish_period_s <= 0) return "~publish_period_s must be > 0";
   if (config.point_stride < 1) return "~point_stride must be >= 1";
   if (config.queue_size < 1) return "~queue_size must be >= 1";
-  if (config.projected_ground != "auto" && config.projected_ground != "zero" &&
-      config.projected_ground != "none")
-    return "~projected_map/ground is '" + config.projected_ground + "'; valid: auto, zero, none";
   if (!(config.projection.min_height_m < config.projection.max_height_m))
     return "~projected_map/min_height must be below ~projected_map/max_height";
   const std::string mapper = config.mapper.validate();

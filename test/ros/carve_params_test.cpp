@@ -41,6 +41,24 @@ TEST(CarveParamsTest, BadValuesNameTheParameterAndTheValidChoices) {
   EXPECT_NE(validate(config).find("not start with '/'"), std::string::npos);
 }
 
+TEST(CarveParamsTest, MapAlignmentIsCheckedAndAutoFollowsOdometry) {
+  CarveNodeletConfig config;
+  config.engine.kind = "groundtruth";
+  EXPECT_EQ(resolvedMapAlignment(config), carve::stream::MapAlignment::kGravity);
+  config.map_alignment = "level";
+  EXPECT_NE(validate(config).find("~map_alignment is 'level'; valid: auto, gravity, odom, camera"),
+            std::string::npos);
+  config.map_alignment = "odom";
+  EXPECT_NE(validate(config).find("~map_alignment odom needs ~odom_frame"), std::string::npos);
+  config.odom_frame = "odom";
+  config.base_frame = "base_link";
+  EXPECT_EQ(validate(config), "");
+  config.map_alignment = "auto";
+  EXPECT_EQ(resolvedMapAlignment(config), carve::stream::MapAlignment::kOdom);
+  config.map_alignment = "camera";
+  EXPECT_EQ(resolvedMapAlignment(config), carve::stream::MapAlignment::kCamera);
+}
+
 TEST(CarveParamsTest, NamesAreUnique) {
   std::set<std::string> names;
   for (const auto& entry : carveNodeletParams()) {
@@ -104,6 +122,11 @@ TEST(OctomapParamsTest, DefaultsFollowOctomapServer) {
   OctomapNodeletConfig bad;
   bad.frame_id = "/map";
   EXPECT_NE(validate(bad).find("~frame_id"), std::string::npos);
+  OctomapNodeletConfig band;
+  band.projection.min_height_m = 2.0;
+  EXPECT_NE(
+      validate(band).find("~projected_map/min_height must be below ~projected_map/max_height"),
+      std::string::npos);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 
 #include <ros/node_handle.h>
 
+#include "carve_ros/core/mapping/ground_level.h"
 #include "carve_ros/core/mapping/octomap_mapper.h"
 #include "carve_ros/core/mapping/projected_map.h"
 #include "carve_ros/ros/param_table.h"
@@ -22,9 +23,7 @@ struct OctomapNodeletConfig {
   std::string save_path = "map.bt";  // ~save_map with an empty path writes here
   carve::mapping::OctomapMapper::Config mapper;
   carve::mapping::ProjectionConfig projection;  // ground_z_m is set at run time (see ground)
-  // projected_map's ground level: auto (estimated from the map), zero (map z = 0, e.g. a map
-  // anchored to a robot's odom) or none (octomap_server: only occupancy_min_z / _max_z apply).
-  std::string projected_ground = "auto";
+  carve::mapping::GroundReference projected_ground = carve::mapping::GroundReference::kAuto;
 
   OctomapNodeletConfig() {
     mapper.integrator.max_range_m = 5.0;  // a monocular depth map is unreliable far away
@@ -32,7 +31,9 @@ struct OctomapNodeletConfig {
 };
 
 const std::vector<ParamEntry<OctomapNodeletConfig>>& octomapNodeletParams();
-OctomapNodeletConfig loadOctomapNodeletConfig(const ros::NodeHandle& pnh);
+// Reads every entry of the table from pnh (defaults where unset). An invalid enum name is
+// reported in *error (the first one); the rest of the config is still read.
+OctomapNodeletConfig loadOctomapNodeletConfig(const ros::NodeHandle& pnh, std::string* error);
 std::string validate(const OctomapNodeletConfig& config);
 
 }  // namespace carve_ros

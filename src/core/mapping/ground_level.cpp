@@ -10,6 +10,14 @@ namespace {
 constexpr int kTreeCentreKey = 32768;  // octomap's key of coordinate 0 (16-level trees)
 }  // namespace
 
+const std::vector<std::pair<std::string, GroundReference>>& groundReferenceNames() {
+  static const std::vector<std::pair<std::string, GroundReference>> kNames = {
+      {"auto", GroundReference::kAuto},
+      {"zero", GroundReference::kZero},
+      {"none", GroundReference::kNone}};
+  return kNames;
+}
+
 std::optional<double> estimateGroundLevel(const octomap::AbstractOccupancyOcTree& tree,
                                           const GroundLevelOptions& options) {
   // Occupied area per layer of finest-resolution cells, keyed by the z key.

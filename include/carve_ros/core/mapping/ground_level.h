@@ -1,10 +1,22 @@
 #pragma once
 
 #include <optional>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include <octomap/AbstractOccupancyOcTree.h>
 
 namespace carve::mapping {
+
+// Where projected_map's ground level comes from.
+enum class GroundReference {
+  kAuto,  // estimateGroundLevel on the map
+  kZero,  // map z = 0 (a map anchored to a robot's odom)
+  kNone,  // no ground: only octomap_server's occupancy_min_z / occupancy_max_z apply
+};
+// {"auto", "zero", "none"}.
+const std::vector<std::pair<std::string, GroundReference>>& groundReferenceNames();
 
 struct GroundLevelOptions {
   double min_fraction = 0.2;  // a ground layer holds at least this share of the fullest layer
