@@ -14,24 +14,23 @@ if grep -q '<arg name="bag"/>' "$test_file"; then
   fi
   args+=("bag:=$bag")
 fi
-# A test that declares <arg name="shared_bag"/> runs on ../shared's real-data bag, or skips.
-if grep -q '<arg name="shared_bag"/>' "$test_file"; then
-  shared=${CARVE_SHARED_DIR:-$(cd "$(dirname "$0")/../../.." && pwd)/shared}
-  real_bag="$shared/data/7scenes_redkitchen_30f_320x240.bag"
-  if [ ! -f "$real_bag" ]; then
-    echo "SKIPPED: $real_bag is absent (set CARVE_SHARED_DIR to the shared folder to run this)"
+# Tests that declare <arg name="shared_bag"/> or <arg name="tiny_dir"/> need ../shared (CI has
+# it): they run on its real-data bag / the parity fixture's network, or skip saying what is absent.
+shared=${CARVE_SHARED_DIR:-$(cd "$(dirname "$0")/../../.." && pwd)/shared}
+require_shared() {
+  if [ ! -f "$1" ]; then
+    echo "SKIPPED: $1 is absent (set CARVE_SHARED_DIR to the shared folder to run this)"
     exit 0
   fi
+}
+if grep -q '<arg name="shared_bag"/>' "$test_file"; then
+  real_bag="$shared/data/7scenes_redkitchen_30f_320x240.bag"
+  require_shared "$real_bag"
   args+=("shared_bag:=$real_bag")
 fi
-# A test that declares <arg name="tiny_dir"/> runs the parity fixture's network, or skips.
 if grep -q '<arg name="tiny_dir"/>' "$test_file"; then
-  shared=${CARVE_SHARED_DIR:-$(cd "$(dirname "$0")/../../.." && pwd)/shared}
   tiny="$shared/fixtures/vggt_tiny"
-  if [ ! -f "$tiny/weights.safetensors" ]; then
-    echo "SKIPPED: $tiny is absent (set CARVE_SHARED_DIR to the shared folder to run this)"
-    exit 0
-  fi
+  require_shared "$tiny/weights.safetensors"
   args+=("tiny_dir:=$tiny")
 fi
 exec rostest "$test_file" "${args[@]}"
