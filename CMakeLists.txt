@@ -6,6 +6,7 @@ project(carve_ros CXX)
 #   cmake -S . -B build/core -DCARVE_WITH_ROS=OFF -DCMAKE_PREFIX_PATH=<libtorch>
 option(CARVE_WITH_ROS "Build the ROS layer (needs catkin)" ON)
 option(CARVE_SANITIZE "Build with AddressSanitizer + UBSan (tests)" OFF)
+option(CARVE_SANITIZE_THREAD "Build with ThreadSanitizer (the threaded core: scripts/tsan)" OFF)
 option(CARVE_BUILD_TESTS "Build the gtest suites" ON)
 
 set(CMAKE_CXX_STANDARD 17)
@@ -20,6 +21,10 @@ add_compile_options(-Wall -Wextra)
 if(CARVE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+endif()
+if(CARVE_SANITIZE_THREAD)
+  add_compile_options(-fsanitize=thread -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=thread)
 endif()
 
 # The real path of the checkout: the catkin workspace reaches it through links (scripts/setup),

@@ -65,6 +65,14 @@ endforeach()
 
 include(${CARVE_SOURCE_DIR}/src/tools/tools.cmake)
 
+# The worker queue both nodelets use, under ThreadSanitizer (scripts/tsan runs the whole threaded
+# core; this smoke keeps the build and the queue's tests honest in every run).
+if(NOT CARVE_SANITIZE AND NOT CARVE_SANITIZE_THREAD)
+  add_test(NAME tsan_worker_queue
+           COMMAND ${CARVE_SOURCE_DIR}/scripts/tsan --filter "WorkerQueue*" carve_common_test)
+  set_tests_properties(tsan_worker_queue PROPERTIES LABELS tsan TIMEOUT 900)
+endif()
+
 # The core must stay ROS-free (STYLE.md): fail the build if a ROS header creeps in.
 add_test(NAME core_has_no_ros_includes
          COMMAND ${CARVE_SOURCE_DIR}/test/check_core_is_ros_free.sh ${CARVE_SOURCE_DIR})

@@ -43,6 +43,11 @@ macro(carve_ros_build_ros_layer)
   file(CREATE_LINK ${CARVE_SOURCE_DIR}/src/ros_tools/bench_nodelet.sh
        ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION}/carve_bench_nodelet SYMBOLIC)
   install(TARGETS carve_latency_probe RUNTIME DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION})
+  # scripts/carve soak: hours of a looping bag through both nodelets, RSS sampled.
+  file(CREATE_LINK ${CARVE_SOURCE_DIR}/src/ros_tools/soak.py
+       ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_BIN_DESTINATION}/carve_soak SYMBOLIC)
+  install(PROGRAMS ${CARVE_SOURCE_DIR}/src/ros_tools/soak.py
+          DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION} RENAME carve_soak)
   install(PROGRAMS ${CARVE_SOURCE_DIR}/src/ros_tools/bench_nodelet.sh
           DESTINATION ${CATKIN_PACKAGE_BIN_DESTINATION} RENAME carve_bench_nodelet)
 
@@ -66,6 +71,12 @@ macro(carve_ros_build_ros_layer)
     set_tests_properties(tools_offline_eval_make_bag PROPERTIES LABELS tools TIMEOUT 600)
     add_test(NAME tools_bench_nodelet COMMAND ${CARVE_SOURCE_DIR}/test/tools/bench_nodelet_test.sh)
     set_tests_properties(tools_bench_nodelet PROPERTIES LABELS tools TIMEOUT 600)
+    add_test(NAME tools_soak_smoke COMMAND ${CARVE_SOURCE_DIR}/test/tools/soak_smoke_test.sh)
+    set_tests_properties(tools_soak_smoke PROPERTIES LABELS tools TIMEOUT 300)
+    # libFuzzer harnesses (test/fuzz: clang-15, ASan + UBSan, own build in build/fuzz): 10 s of
+    # each target from its seed corpus, so they keep building and running. 77: clang-15 absent.
+    add_test(NAME fuzz_smoke COMMAND ${CARVE_SOURCE_DIR}/scripts/fuzz all --seconds 10)
+    set_tests_properties(fuzz_smoke PROPERTIES LABELS fuzz TIMEOUT 900 SKIP_RETURN_CODE 77)
     file(GLOB _rostests CONFIGURE_DEPENDS ${CARVE_SOURCE_DIR}/test/rostest/*.test)
     foreach(_rostest ${_rostests})
       get_filename_component(_name ${_rostest} NAME_WE)

@@ -13,7 +13,8 @@ config: ""                  # config.json; empty = VGGT-1B
 key_mapping: ""
 device: cpu                 # cpu | cuda
 dtype: fp32                 # fp32 | bf16 | fp16 (cuda only)
-threads: 0
+threads: 0                  # 0: leave the process-wide thread settings alone
+tune_allocator: false
 gt_world_frame: world       # groundtruth engine: ground-truth TF (world -> camera)
 gt_camera_frame: camera_gt
 corrupt: ""
@@ -22,6 +23,8 @@ queue_size: 4
 image_timeout_s: 5.0
 tf_timeout_s: 0.5
 time_jump_back_s: 1.0
+depth_sync_tolerance_s: 0.02
+max_rejected_windows: 3
 max_path_length: 10000
 # Streaming (GPU: window_size 16, window_overlap 4)
 window_size: 8

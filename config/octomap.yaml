@@ -17,9 +17,12 @@ min_confidence: 0.0
 color: false
 threads: 2
 store_voxel_size: 0.025
+store_max_mb: 256.0
 latch: false
 publish_period_s: 1.0
 tf_timeout_s: 0.5
 point_stride: 2
 queue_size: 8
 save_path: map.bt
+on_reset: clear                  # clear | keep: when CarveNodelet resets its map frame
+prune_period_s: 30.0

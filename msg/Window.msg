@@ -14,6 +14,12 @@ float64 scale                 # factor from the window's normalised units to map
 string scale_mode             # none | fixed | depth | trajectory
 float64 alignment_residual    # robust RMS residual of the shared-frame alignment (map units)
 uint32 alignment_inliers
+uint32 segment                # chain segment: +1 after every reset and every recovery
+bool new_segment              # this window starts a segment (see segment_reason)
+bool map_reset                # the map frame was defined anew (start, ~reset, time jump back,
+                              # image size change): a map built so far no longer fits; published
+                              # before this window's clouds
+string segment_reason         # start | reset: <why> | recovery after N rejected windows: <why>
 bool rejected                 # true: the window was not integrated (see reject_reason)
 string reject_reason
 float64 inference_ms          # the engine's forward pass

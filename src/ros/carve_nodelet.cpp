@@ -1,107 +1,98 @@
 // CarveNodelet: camera frames in; depth, CameraInfo, PointCloud2, pose, path, window and TF out.
-// The nodelet only converts and schedules; carve::stream::Pipeline does the work on a worker
-// thread behind a small drop-oldest queue, so the image callback never blocks.
+// The nodelet only wires things: InputSynchronizer turns the topics into complete frames, the
+// frame callback runs the keyframe gate (Pipeline::enqueue) and wakes one WorkerQueue thread
+// that runs the windows (Pipeline::process), and WindowPublisher turns results into messages.
+// Subscriptions are eager, unlike depth_image_proc's lazy connectCb: a mapper must keep mapping
+// while nobody watches its outputs (octomap_server does the same).
 
 #include <atomic>
-#include <chrono>
-#include <condition_variable>
-#include <deque>
+#include <future>
 #include <memory>
 #include <mutex>
 #include <string>
-#include <thread>
+#include <vector>
 
 #include <diagnostic_updater/diagnostic_updater.h>
-#include <image_transport/image_transport.h>
 #include <nodelet/nodelet.h>
 #include <ros/ros.h>
-#include <sensor_msgs/CameraInfo.h>
-#include <sensor_msgs/Image.h>
 #include <std_srvs/Trigger.h>
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/transform_listener.h>
 #include <pluginlib/class_list_macros.hpp>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/common/worker_queue.h"
 #include "carve_ros/core/stream/engine_factory.h"
 #include "carve_ros/core/stream/pipeline.h"
 #include "carve_ros/ros/carve_params.h"
-#include "carve_ros/ros/conversions.h"
 #include "carve_ros/ros/health_monitor.h"
-#include "carve_ros/ros/topics.h"
+#include "carve_ros/ros/input_synchronizer.h"
+#include "carve_ros/ros/ros_log_sink.h"
 #include "carve_ros/ros/window_publisher.h"
 
 namespace carve_ros {
+namespace {
+constexpr double kResetWaitS = 5.0;  // ~reset answers once the worker has reset, or after this
+constexpr std::size_t kFramesHeldDuringReset = 16;
+}  // namespace
 
 class CarveNodelet : public nodelet::Nodelet {
  public:
-  ~CarveNodelet() override;
+  ~CarveNodelet() override { shutdown(); }
 
  private:
+  // One unit of work for the worker thread.
+  struct Job {
+    enum class Kind { kProcess, kReset } kind = Kind::kProcess;
+    std::string reason;                        // kReset: why (shown in diagnostics and the log)
+    std::shared_ptr<std::promise<void>> done;  // kReset: set once the reset happened
+  };
+
   void onInit() override;
-  void imageCallback(const sensor_msgs::ImageConstPtr& image);
-  void cameraInfoCallback(const sensor_msgs::CameraInfoConstPtr& info);
-  void depthCallback(const sensor_msgs::ImageConstPtr& depth);
-  bool fillGroundTruth(const std_msgs::Header& header, carve::Frame& frame);
-  void workerLoop();
-  void publishResults(const std::vector<carve::stream::WindowResult>& results,
-                      const std::string& camera_frame);
+  void onFrame(carve::Frame&& frame, const std_msgs::Header& header);
+  void handle(Job& job);
+  void onIdle();
+  // Clears what waits, abandons the window in flight and queues the reset itself.
+  std::shared_future<void> requestReset(const std::string& reason);
+  void publishResults(const std::vector<carve::stream::WindowResult>& results, std::uint64_t epoch);
+  void reportError(const std::string& what);
   bool resetService(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& response);
   bool pauseService(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& response);
   bool resumeService(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& response);
+  void shutdown();
 
   CarveNodeletConfig config_;
-  std::unique_ptr<carve::stream::WindowEngine> engine_;
-  std::unique_ptr<carve::stream::Pipeline> pipeline_;
-  std::unique_ptr<WindowPublisher> publisher_;
+  std::unique_ptr<RosLogSinkHandle> log_sink_;
   std::unique_ptr<HealthMonitor> health_;
   std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
   ros::WallTimer diagnostics_timer_;  // wall time: a paused bag clock must not stop it
-
-  std::unique_ptr<image_transport::ImageTransport> image_transport_;
-  image_transport::Subscriber image_sub_;
-  ros::Subscriber info_sub_, depth_sub_;
-  ros::ServiceServer reset_srv_, pause_srv_, resume_srv_;
+  std::unique_ptr<carve::stream::WindowEngine> engine_;
+  std::unique_ptr<carve::stream::Pipeline> pipeline_;
+  std::unique_ptr<WindowPublisher> publisher_;
   std::shared_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
+  ros::ServiceServer reset_srv_, pause_srv_, resume_srv_;
+  std::unique_ptr<carve::WorkerQueue<Job>> worker_;
+  std::unique_ptr<InputSynchronizer> inputs_;  // last: its callbacks use everything above
 
-  // Latest calibrated intrinsics and a few recent depth images (matched to images by stamp).
-  std::mutex inputs_mutex_;
-  sensor_msgs::CameraInfoConstPtr camera_info_;
-  std::deque<sensor_msgs::ImageConstPtr> depths_;
+  std::atomic<bool> paused_{false};
+  std::atomic<bool> shut_down_{false};
+  std::atomic<std::uint64_t> reset_epoch_{0};  // results of an older epoch are not published
+
+  std::mutex frame_mutex_;  // the frame callback's state
   ros::Time last_stamp_;
   int width_ = 0, height_ = 0;
-  std::int64_t next_index_ = 0;
+  bool reset_pending_ = false;
+  std::vector<carve::Frame> held_during_reset_;  // frames of the new chain, fed after the reset
 
-  // Callback -> worker queue (drop-oldest). Ground truth (TF, depth) is attached by the worker,
-  // which may wait for TF; the callback never does.
-  struct Pending {
-    carve::Frame frame;
-    std_msgs::Header header;
-  };
-  std::mutex queue_mutex_;
-  std::condition_variable queue_cv_;
-  std::deque<Pending> queue_;
-  bool reset_requested_ = false;
-  bool stop_ = false;
-  std::atomic<bool> paused_{false};
-  bool flushed_ = true;            // worker thread only
-  std::string last_camera_frame_;  // worker thread only
-  std::thread worker_;
+  bool flushed_ = true;  // worker thread only
 };
-
-CarveNodelet::~CarveNodelet() {
-  {
-    std::lock_guard<std::mutex> lock(queue_mutex_);
-    stop_ = true;
-  }
-  queue_cv_.notify_all();
-  if (worker_.joinable()) worker_.join();
-}
 
 void CarveNodelet::onInit() {
   ros::NodeHandle& nh = getNodeHandle();
   ros::NodeHandle& pnh = getPrivateNodeHandle();
+  log_sink_ = std::make_unique<RosLogSinkHandle>();
+  ScopedLogName log_name(getName());
   std::string error;
   config_ = loadCarveNodeletConfig(pnh, &error);
   for (const auto& key : unknownParams(pnh, carveNodeletParams())) {
@@ -118,224 +109,204 @@ void CarveNodelet::onInit() {
     }
   }
 
-  health_ = std::make_unique<HealthMonitor>(config_.image_timeout_s);
-  if (!error.empty()) {
-    // Stay up, visibly broken: the manager and the other nodelets keep running.
-    health_->setFatal(error);
-    NODELET_ERROR("not running: %s", error.c_str());
-  }
+  health_ = std::make_unique<HealthMonitor>(error.empty() ? config_.image_timeout_s : 5.0);
   diagnostics_ = std::make_unique<diagnostic_updater::Updater>(nh, pnh, getName());
   diagnostics_->setHardwareID("carve");
   diagnostics_->add("pipeline", [this](diagnostic_updater::DiagnosticStatusWrapper& status) {
     health_->report(status);
   });
-  diagnostics_timer_ = nh.createWallTimer(
-      ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { diagnostics_->force_update(); });
+  diagnostics_timer_ =
+      nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) {
+        try {
+          if (inputs_) inputs_->expireWaiting();
+          diagnostics_->force_update();
+        } catch (const std::exception& e) {
+          reportError(std::string("diagnostics: ") + e.what());
+        }
+      });
+  if (!error.empty()) {
+    // Stay up, visibly broken: the manager and the other nodelets keep running.
+    health_->setFatal(error);
+    NODELET_ERROR("not running: %s", error.c_str());
+    return;
+  }
 
-  image_transport_ = std::make_unique<image_transport::ImageTransport>(nh);
-  image_sub_ = image_transport_->subscribe(topics::kImage, 4, &CarveNodelet::imageCallback, this);
-  health_->setInputTopic(image_sub_.getTopic());
-  if (!pipeline_) return;
-
-  publisher_ = std::make_unique<WindowPublisher>(nh, config_);
-  info_sub_ = nh.subscribe(topics::kCameraInfo, 2, &CarveNodelet::cameraInfoCallback, this);
-  depth_sub_ = nh.subscribe(topics::kMetricDepth, 4, &CarveNodelet::depthCallback, this);
-  reset_srv_ = pnh.advertiseService("reset", &CarveNodelet::resetService, this);
-  pause_srv_ = pnh.advertiseService("pause", &CarveNodelet::pauseService, this);
-  resume_srv_ = pnh.advertiseService("resume", &CarveNodelet::resumeService, this);
-  const bool needs_tf =
-      config_.engine.kind == "groundtruth" || !config_.odom_frame.empty() ||
-      config_.pipeline.scale.mode == carve::stream::ScaleMode::kExternalTrajectory;
-  if (needs_tf) {
+  publisher_ = std::make_unique<WindowPublisher>(nh, config_, getName());
+  const InputNeeds needs = InputNeeds::from(config_);
+  if (needs.pose || !config_.odom_frame.empty()) {
     tf_buffer_ = std::make_shared<tf2_ros::Buffer>(ros::Duration(30.0));
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_);
     publisher_->setTfBuffer(tf_buffer_);
   }
-  worker_ = std::thread(&CarveNodelet::workerLoop, this);
+  carve::WorkerQueue<Job>::Options queue;
+  queue.name = getName() + " worker";
+  queue.capacity = 2;  // wake-ups: one process() drains every waiting keyframe
+  queue.idle_timeout_s = config_.image_timeout_s;
+  worker_ = std::make_unique<carve::WorkerQueue<Job>>(
+      queue, [this](Job& job) { handle(job); },
+      [this](const std::string& what) { reportError(what); }, [this] { onIdle(); });
+  reset_srv_ = pnh.advertiseService("reset", &CarveNodelet::resetService, this);
+  pause_srv_ = pnh.advertiseService("pause", &CarveNodelet::pauseService, this);
+  resume_srv_ = pnh.advertiseService("resume", &CarveNodelet::resumeService, this);
+  inputs_ = std::make_unique<InputSynchronizer>(
+      nh, config_, tf_buffer_, *health_,
+      [this](carve::Frame&& frame, const std_msgs::Header& header) {
+        onFrame(std::move(frame), header);
+      },
+      getName());
+  health_->setInputTopic(inputs_->imageTopic());
   NODELET_INFO("CarveNodelet: engine %s, windows of %d (%d shared), listening on %s",
                engine_->name().c_str(), config_.pipeline.windows.window_size,
-               config_.pipeline.windows.overlap, image_sub_.getTopic().c_str());
+               config_.pipeline.windows.overlap, inputs_->imageTopic().c_str());
 }
 
-void CarveNodelet::cameraInfoCallback(const sensor_msgs::CameraInfoConstPtr& info) {
-  std::lock_guard<std::mutex> lock(inputs_mutex_);
-  camera_info_ = info;
-  health_->setCalibratedCamera(fromCameraInfo(*info));
-}
-
-void CarveNodelet::depthCallback(const sensor_msgs::ImageConstPtr& depth) {
-  std::lock_guard<std::mutex> lock(inputs_mutex_);
-  depths_.push_back(depth);
-  while (depths_.size() > 30) depths_.pop_front();
-}
-
-bool CarveNodelet::fillGroundTruth(const std_msgs::Header& header, carve::Frame& frame) {
-  auto& gt = frame.ground_truth;
-  const bool needs_depth = config_.engine.kind == "groundtruth" ||
-                           config_.pipeline.scale.mode == carve::stream::ScaleMode::kMetricDepth;
-  // The depth image of the same stamp may still be on its way: wait for it a little.
-  const ros::WallTime deadline = ros::WallTime::now() + ros::WallDuration(config_.tf_timeout_s);
-  while (needs_depth) {
-    {
-      std::lock_guard<std::mutex> lock(inputs_mutex_);
-      for (const auto& depth : depths_) {
-        if (depth->header.stamp == header.stamp) gt.depth_m = toDepthMetres(*depth);
-      }
-    }
-    if (!gt.depth_m.empty() || ros::WallTime::now() > deadline) break;
-    ros::WallDuration(0.005).sleep();
-  }
-  {
-    std::lock_guard<std::mutex> lock(inputs_mutex_);
-    if (camera_info_) gt.camera = fromCameraInfo(*camera_info_);
-  }
-  const bool needs_pose =
-      config_.engine.kind == "groundtruth" ||
-      config_.pipeline.scale.mode == carve::stream::ScaleMode::kExternalTrajectory;
-  if (needs_pose && tf_buffer_) {
-    const std::string target =
-        config_.engine.kind == "groundtruth" ? config_.gt_world_frame : config_.odom_frame;
-    const std::string source =
-        config_.engine.kind == "groundtruth" ? config_.gt_camera_frame : header.frame_id;
-    try {
-      const auto tf = tf_buffer_->lookupTransform(target, source, header.stamp,
-                                                  ros::Duration(config_.tf_timeout_s));
-      gt.T_W_C = fromTransform(tf.transform);
-    } catch (const tf2::TransformException& e) {
-      health_->noteTfMissing(target + " -> " + source + ": " + e.what());
-      return false;
-    }
-  }
-  if (config_.engine.kind == "groundtruth") {
-    if (gt.depth_m.empty()) {
-      health_->noteBadInput("no metric depth with the stamp of the image on " +
-                            image_sub_.getTopic() + " (groundtruth engine needs " +
-                            depth_sub_.getTopic() + ")");
-      return false;
-    }
-    if (!gt.camera) {
-      health_->noteBadInput("no CameraInfo on " + info_sub_.getTopic() +
-                            " yet (groundtruth engine needs intrinsics)");
-      return false;
-    }
-  }
-  return true;
-}
-
-void CarveNodelet::imageCallback(const sensor_msgs::ImageConstPtr& image) {
-  health_->noteImage(image->header.stamp.toSec());
-  if (!pipeline_ || paused_) return;
-  carve::Frame frame;
+void CarveNodelet::onFrame(carve::Frame&& frame, const std_msgs::Header& header) {
+  ScopedLogName log_name(getName());
+  if (paused_ || shut_down_) return;
   try {
-    frame.rgb = toRgb(*image);
-  } catch (const carve::Error& e) {
-    health_->noteBadInput(image_sub_.getTopic() + ": " + e.what());
-    NODELET_ERROR_THROTTLE(5.0, "dropping image on %s: %s", image_sub_.getTopic().c_str(),
-                           e.what());
-    return;
-  }
-  bool reset = false;
-  {
-    std::lock_guard<std::mutex> lock(inputs_mutex_);
-    if (!last_stamp_.isZero() &&
-        image->header.stamp + ros::Duration(config_.time_jump_back_s) < last_stamp_) {
-      NODELET_WARN("time jumped back by %.1f s on %s (bag loop?): resetting the pipeline",
-                   (last_stamp_ - image->header.stamp).toSec(), image_sub_.getTopic().c_str());
-      reset = true;
+    std::string reset_reason;
+    {
+      std::lock_guard<std::mutex> lock(frame_mutex_);
+      if (!last_stamp_.isZero() &&
+          header.stamp + ros::Duration(config_.time_jump_back_s) < last_stamp_) {
+        reset_reason = "time jumped back by " +
+                       std::to_string((last_stamp_ - header.stamp).toSec()) + " s (bag loop?)";
+      } else if (width_ != 0 && (width_ != frame.rgb.cols || height_ != frame.rgb.rows)) {
+        reset_reason = "image size changed from " + std::to_string(width_) + "x" +
+                       std::to_string(height_) + " to " + std::to_string(frame.rgb.cols) + "x" +
+                       std::to_string(frame.rgb.rows);
+      }
+      width_ = frame.rgb.cols;
+      height_ = frame.rgb.rows;
+      last_stamp_ = header.stamp;
     }
-    if (width_ != 0 && (width_ != frame.rgb.cols || height_ != frame.rgb.rows)) {
-      NODELET_WARN_ONCE(
-          "image size changed from %dx%d to %dx%d on %s: starting a new window sequence", width_,
-          height_, frame.rgb.cols, frame.rgb.rows, image_sub_.getTopic().c_str());
-      reset = true;
+    if (!reset_reason.empty()) {
+      NODELET_WARN("%s on %s: resetting the pipeline", reset_reason.c_str(),
+                   inputs_->imageTopic().c_str());
+      requestReset(reset_reason);
     }
-    width_ = frame.rgb.cols;
-    height_ = frame.rgb.rows;
-    last_stamp_ = image->header.stamp;
-    frame.index = next_index_++;
+    {
+      // Frames of the new chain wait while the reset is pending (it clears the buffer).
+      std::lock_guard<std::mutex> lock(frame_mutex_);
+      if (reset_pending_) {
+        if (held_during_reset_.size() >= kFramesHeldDuringReset) {
+          held_during_reset_.erase(held_during_reset_.begin());
+          health_->noteDropped();
+        }
+        held_during_reset_.push_back(std::move(frame));
+        return;
+      }
+    }
+    if (pipeline_->enqueue(std::move(frame))) worker_->push(Job{});
+  } catch (const std::exception& e) {
+    reportError(std::string("frame callback: ") + e.what());
   }
-  frame.stamp_ns = static_cast<std::int64_t>(image->header.stamp.toNSec());
-  frame.name = image->header.frame_id.empty() ? "carve_camera_optical" : image->header.frame_id;
-  std::lock_guard<std::mutex> lock(queue_mutex_);
-  if (reset) {
-    queue_.clear();
-    reset_requested_ = true;
-  }
-  if (static_cast<int>(queue_.size()) >= config_.queue_size) {
-    queue_.pop_front();
-    health_->noteDropped();
-  }
-  queue_.push_back(Pending{std::move(frame), image->header});
-  queue_cv_.notify_one();
 }
 
-void CarveNodelet::workerLoop() {
-  while (true) {
-    Pending pending;
-    bool reset = false;
+std::shared_future<void> CarveNodelet::requestReset(const std::string& reason) {
+  Job job;
+  job.kind = Job::Kind::kReset;
+  job.reason = reason;
+  job.done = std::make_shared<std::promise<void>>();
+  std::shared_future<void> done = job.done->get_future().share();
+  {
+    std::lock_guard<std::mutex> lock(frame_mutex_);
+    reset_pending_ = true;
+    held_during_reset_.clear();
+  }
+  ++reset_epoch_;
+  engine_->cancel();  // the window in flight belongs to the old chain
+  worker_->clear();
+  worker_->push(std::move(job), /*keep=*/true);
+  return done;
+}
+
+void CarveNodelet::handle(Job& job) {
+  ScopedLogName log_name(getName());
+  if (job.kind == Job::Kind::kReset) {
+    engine_->clearCancel();
+    pipeline_->reset();
+    publisher_->reset();
+    health_->noteReset(job.reason);
+    flushed_ = true;
+    std::vector<carve::Frame> held;
     {
-      std::unique_lock<std::mutex> lock(queue_mutex_);
-      const bool woken =
-          queue_cv_.wait_for(lock, std::chrono::duration<double>(config_.image_timeout_s),
-                             [this] { return stop_ || reset_requested_ || !queue_.empty(); });
-      if (stop_) return;
-      if (!woken) {
-        // The stream went quiet (end of a bag, camera stopped): finish the tail window once.
-        lock.unlock();
-        if (!flushed_) publishResults(pipeline_->flush(), last_camera_frame_);
-        flushed_ = true;
-        continue;
-      }
-      reset = reset_requested_;
-      reset_requested_ = false;
-      if (!reset) {
-        pending = std::move(queue_.front());
-        queue_.pop_front();
-      }
+      std::lock_guard<std::mutex> lock(frame_mutex_);
+      reset_pending_ = false;
+      held.swap(held_during_reset_);
     }
-    if (reset) {
-      pipeline_->reset();
-      publisher_->reset();
-      health_->noteReset();
-      continue;
+    job.done->set_value();
+    bool any = false;
+    for (auto& frame : held) any = pipeline_->enqueue(std::move(frame)) || any;
+    if (!any) return;
+  }
+  if (paused_) return;  // keyframes wait in the pipeline's buffer until ~resume
+  const std::uint64_t epoch = reset_epoch_;
+  flushed_ = false;
+  try {
+    // One window at a time, each published before the next runs: frames keep arriving while
+    // the engine works, so the buffer may not drain for as long as the stream goes on.
+    while (!paused_ && !shut_down_ && epoch == reset_epoch_) {
+      const std::vector<carve::stream::WindowResult> results = pipeline_->process(1);
+      if (results.empty()) break;
+      publishResults(results, epoch);
     }
-    try {
-      if (!fillGroundTruth(pending.header, pending.frame)) continue;
-      last_camera_frame_ = config_.camera_frame.empty() ? pending.frame.name : config_.camera_frame;
-      flushed_ = false;
-      publishResults(pipeline_->push(std::move(pending.frame)), last_camera_frame_);
-    } catch (const std::exception& e) {
-      // A failing window must not take the map with it: count, report, go on.
-      health_->noteBadInput(std::string("pipeline: ") + e.what());
-      NODELET_ERROR_THROTTLE(5.0, "window failed: %s", e.what());
-    }
+  } catch (const carve::Cancelled&) {
+    // A reset or shutdown abandoned the window in flight: its poses belong to the old chain.
+  }
+}
+
+void CarveNodelet::onIdle() {
+  // The stream went quiet (end of a bag, camera stopped): finish the tail window once.
+  ScopedLogName log_name(getName());
+  if (flushed_ || paused_) return;
+  flushed_ = true;
+  try {
+    publishResults(pipeline_->flush(), reset_epoch_);
+  } catch (const carve::Cancelled&) {
   }
 }
 
 void CarveNodelet::publishResults(const std::vector<carve::stream::WindowResult>& results,
-                                  const std::string& camera_frame) {
+                                  std::uint64_t epoch) {
   for (const auto& result : results) {
-    const double publish_ms = publisher_->publish(result, camera_frame, pipeline_->scale());
+    if (epoch != reset_epoch_) return;  // a reset came meanwhile: these poses are stale
+    if (result.new_segment && result.segment > 0) {
+      NODELET_WARN("new segment %d: %s", result.segment, result.segment_reason.c_str());
+    }
+    const double publish_ms = publisher_->publish(result, pipeline_->scale());
     health_->noteWindow(result, publish_ms, pipeline_->stats());
   }
 }
 
+void CarveNodelet::reportError(const std::string& what) {
+  if (health_) health_->noteError(what);
+  NODELET_ERROR_THROTTLE(5.0, "%s (carrying on)", what.c_str());
+}
+
 bool CarveNodelet::resetService(std_srvs::Trigger::Request&,
-                                std_srvs::Trigger::Response& response) {
-  {
-    std::lock_guard<std::mutex> lock(queue_mutex_);
-    queue_.clear();
-    reset_requested_ = true;
+                                std_srvs::Trigger::Response& response) try {
+  const std::shared_future<void> done = requestReset("~reset service");
+  if (done.wait_for(std::chrono::duration<double>(kResetWaitS)) == std::future_status::ready) {
+    response.success = true;
+    response.message = "pipeline reset: trajectory, path and windows cleared";
+  } else {
+    response.success = false;
+    response.message = "reset queued, but the worker did not reach it within " +
+                       std::to_string(kResetWaitS) + " s (it will reset after the current step)";
   }
-  queue_cv_.notify_one();
-  response.success = true;
-  response.message = "pipeline reset: trajectory, path and windows cleared";
+  return true;
+} catch (const std::exception& e) {
+  reportError(std::string("~reset: ") + e.what());
+  response.success = false;
+  response.message = e.what();
   return true;
 }
 
 bool CarveNodelet::pauseService(std_srvs::Trigger::Request&,
                                 std_srvs::Trigger::Response& response) {
   paused_ = true;
+  worker_->clear();
   health_->setPaused(true);
   response.success = true;
   response.message = "paused: incoming images are ignored until ~resume";
@@ -346,9 +317,22 @@ bool CarveNodelet::resumeService(std_srvs::Trigger::Request&,
                                  std_srvs::Trigger::Response& response) {
   paused_ = false;
   health_->setPaused(false);
+  worker_->push(Job{});  // whatever keyframes were buffered before the pause
   response.success = true;
   response.message = "resumed";
   return true;
+}
+
+void CarveNodelet::shutdown() {
+  // Inputs first (no new work), then abandon the window in flight, then join the worker.
+  if (shut_down_.exchange(true)) return;
+  diagnostics_timer_.stop();
+  reset_srv_.shutdown();
+  pause_srv_.shutdown();
+  resume_srv_.shutdown();
+  if (inputs_) inputs_->shutdown();
+  if (engine_) engine_->cancel();
+  if (worker_) worker_->stop();
 }
 
 }  // namespace carve_ros

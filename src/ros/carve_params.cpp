@@ -1,6 +1,7 @@
 #include "carve_ros/ros/carve_params.h"
 
-#include <set>
+#include <algorithm>
+#include <cmath>
 
 namespace carve_ros {
 
@@ -45,13 +46,19 @@ const std::vector<ParamEntry<C>>& carveNodeletParams() {
           "key_mapping", [](C & c) -> auto& { return c.engine.key_mapping; },
           "JSON key mapping for a checkpoint with other tensor names"),
       param<std::string, C>(
-          "device", [](C & c) -> auto& { return c.engine.device; }, "cpu or cuda"),
+          "device", [](C & c) -> auto& { return c.engine.device; }, "cpu, cuda or cuda:N"),
       param<std::string, C>(
           "dtype", [](C & c) -> auto& { return c.engine.dtype; },
           "backbone precision: fp32, bf16, fp16 (cuda only)"),
       param<int, C>(
           "threads", [](C & c) -> auto& { return c.engine.threads; },
-          "CPU threads for the engine; 0 = all cores"),
+          "CPU threads for LibTorch and OpenBLAS, process-wide (the whole nodelet manager); 0 = "
+          "leave the manager's settings alone (LibTorch then often runs on 1 thread: set the "
+          "number of cores the engine may take)"),
+      param<bool, C>(
+          "tune_allocator", [](C & c) -> auto& { return c.engine.tune_allocator; },
+          "keep freed memory in glibc's heap (faster CPU forwards); process-wide: the manager "
+          "then never returns that memory to co-located nodelets"),
       param<std::string, C>(
           "gt_world_frame", [](C & c) -> auto& { return c.gt_world_frame; },
           "groundtruth engine: TF frame of the ground-truth world"),
@@ -73,6 +80,13 @@ const std::vector<ParamEntry<C>>& carveNodeletParams() {
       param<double, C>(
           "time_jump_back_s", [](C & c) -> auto& { return c.time_jump_back_s; },
           "a stamp this far behind the previous one resets the pipeline (bag loop)"),
+      param<double, C>(
+          "depth_sync_tolerance_s", [](C & c) -> auto& { return c.depth_sync_tolerance_s; },
+          "metric_depth is paired with the image closest in time within this (approximate time)"),
+      param<int, C>(
+          "max_rejected_windows", [](C & c) -> auto& { return c.pipeline.max_rejected_windows; },
+          "after this many rejected windows in a row the chain restarts from the newest keyframes "
+          "(a new segment, map kept); 0 = never"),
       param<int, C>(
           "max_path_length", [](C & c) -> auto& { return c.max_path_length; },
           "poses kept in the published path"),
@@ -124,6 +138,9 @@ CarveNodeletConfig loadCarveNodeletConfig(const ros::NodeHandle& pnh, std::strin
     const std::string problem = entry.load(pnh, config);
     if (!problem.empty() && error && error->empty()) *error = problem;
   }
+  // The core keeps no more of the trajectory than the published path shows.
+  config.pipeline.max_trajectory_length =
+      static_cast<std::size_t>(std::max(1, config.max_path_length));
   return config;
 }
 
@@ -136,15 +153,8 @@ carve::stream::MapAlignment resolvedMapAlignment(const CarveNodeletConfig& confi
 }
 
 std::string validate(const CarveNodeletConfig& config) {
-  static const std::set<std::string> engines = {"network", "groundtruth"};
-  static const std::set<std::string> devices = {"cpu", "cuda"};
-  static const std::set<std::string> dtypes = {"fp32", "bf16", "fp16"};
-  if (!engines.count(config.engine.kind))
-    return "~engine is '" + config.engine.kind + "'; valid: network, groundtruth";
-  if (!devices.count(config.engine.device))
-    return "~device is '" + config.engine.device + "'; valid: cpu, cuda";
-  if (!dtypes.count(config.engine.dtype))
-    return "~dtype is '" + config.engine.dtype + "'; valid: fp32, bf16, fp16";
+  // Engine kind, device, dtype: the core's names tables, one place (EngineSpec::validate).
+  if (const std::string engine = config.engine.validate(); !engine.empty()) return "~" + engine;
   if (config.map_frame.empty() || config.map_frame[0] == '/')
     return "~map_frame '" + config.map_frame + "' must be non-empty and not start with '/'";
   if (!config.camera_frame.empty() && config.camera_frame[0] == '/')
@@ -152,17 +162,35 @@ std::string validate(const CarveNodeletConfig& config) {
   if (!config.odom_frame.empty() != !config.base_frame.empty())
     return "~odom_frame and ~base_frame must be set together (got '" + config.odom_frame +
            "' and '" + config.base_frame + "')";
-  static const std::set<std::string> alignments = {"auto", "gravity", "odom", "camera"};
-  if (!alignments.count(config.map_alignment))
-    return "~map_alignment is '" + config.map_alignment + "'; valid: auto, gravity, odom, camera";
+  std::string alignments = "auto";
+  bool known_alignment = config.map_alignment == "auto";
+  for (const auto& [name, mode] : carve::stream::mapAlignmentNames()) {
+    alignments += ", " + name;
+    known_alignment = known_alignment || config.map_alignment == name;
+  }
+  if (!known_alignment)
+    return "~map_alignment is '" + config.map_alignment + "'; valid: " + alignments;
   if (config.map_alignment == "odom" && config.odom_frame.empty())
     return "~map_alignment odom needs ~odom_frame and ~base_frame";
-  if (config.queue_size < 1) return "~queue_size must be >= 1";
+  if (config.queue_size < 1 || config.queue_size > 1000)
+    return "~queue_size must be in [1, 1000], got " + std::to_string(config.queue_size);
+  // Timing parameters: 0 would make the worker spin (and flush a window after every frame).
+  const auto in_range = [](double value, double min_excl, double max_incl) {
+    return std::isfinite(value) && value > min_excl && value <= max_incl;
+  };
+  if (!in_range(config.image_timeout_s, 0.0, 3600.0))
+    return "~image_timeout_s must be in (0, 3600] s, got " + std::to_string(config.image_timeout_s);
+  if (!in_range(config.tf_timeout_s, 0.0, 60.0))
+    return "~tf_timeout_s must be in (0, 60] s, got " + std::to_string(config.tf_timeout_s);
+  if (!in_range(config.time_jump_back_s, 0.0, 1e6))
+    return "~time_jump_back_s must be > 0 s, got " + std::to_string(config.time_jump_back_s);
+  if (!in_range(config.depth_sync_tolerance_s, 0.0, 1.0))
+    return "~depth_sync_tolerance_s must be in (0, 1] s, got " +
+           std::to_string(config.depth_sync_tolerance_s);
   if (config.max_path_length < 1) return "~max_path_length must be >= 1";
-  if (config.engine.kind == "network" && config.engine.weights.empty())
-    return "~weights is empty: set it to a model.safetensors (or use engine:=groundtruth)";
   if (config.pipeline.scale.mode == carve::stream::ScaleMode::kExternalTrajectory &&
-      config.odom_frame.empty() && config.engine.kind != "groundtruth")
+      config.odom_frame.empty() &&
+      config.engine.engineKind() != carve::stream::EngineKind::kGroundTruth)
     return "~scale_mode external_trajectory needs ~odom_frame (the trajectory is read from TF)";
   const std::string pipeline = config.pipeline.validate();
   if (!pipeline.empty()) return "pipeline: " + pipeline;

@@ -1,70 +1,104 @@
 #include "carve_ros/ros/conversions.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
 
-#include <cv_bridge/cv_bridge.h>
 #include <sensor_msgs/image_encodings.h>
-#include <sensor_msgs/point_cloud2_iterator.h>
 #include <boost/make_shared.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "carve_ros/core/common/camera_intrinsics.h"
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/common/image_layout.h"
+#include "carve_ros/core/common/image_rows.h"
 
 namespace carve_ros {
 namespace enc = sensor_msgs::image_encodings;
 
+namespace {
+
+// The message's fields, checked (carve::checkImageLayout) before its data is touched. cv_bridge
+// is not used for input: it throws on padded data and trusts sizes that wrap in uint32.
+carve::ImageLayout checkedLayout(const sensor_msgs::Image& image, carve::ImageUse use) {
+  carve::RawImageFields fields;
+  fields.width = image.width;
+  fields.height = image.height;
+  fields.encoding = image.encoding;
+  fields.is_bigendian = image.is_bigendian != 0;
+  fields.step = image.step;
+  fields.data_size = image.data.size();
+  return carve::checkImageLayout(fields, use);
+}
+
+}  // namespace
+
 cv::Mat toRgb(const sensor_msgs::Image& image) {
-  if (image.width == 0 || image.height == 0) {
-    throw carve::Error("image is empty (" + std::to_string(image.width) + "x" +
-                       std::to_string(image.height) + ")");
-  }
-  const std::string& e = image.encoding;
-  if (e != enc::RGB8 && e != enc::BGR8 && e != enc::RGBA8 && e != enc::BGRA8 && e != enc::MONO8 &&
-      e != enc::MONO16) {
-    throw carve::Error("image encoding '" + e +
-                       "' is not supported; valid: rgb8, bgr8, rgba8, bgra8, mono8, mono16");
-  }
-  if (image.step < image.width * enc::numChannels(e) * (enc::bitDepth(e) / 8) ||
-      image.data.size() < static_cast<std::size_t>(image.step) * image.height) {
-    throw carve::Error("image data (" + std::to_string(image.data.size()) + " bytes, step " +
-                       std::to_string(image.step) + ") is too small for " +
-                       std::to_string(image.width) + "x" + std::to_string(image.height) + " " + e);
-  }
-  if (e == enc::MONO16) {
+  const carve::ImageLayout layout = checkedLayout(image, carve::ImageUse::kColour);
+  const std::string& e = layout.encoding;
+  if (e == enc::RGB8) return carve::copyImageRows(layout, image.data.data(), image.data.size());
+  // Converted straight from the message's rows: one pass, no intermediate copy.
+  const cv::Mat rows = carve::imageRowsView(layout, image.data.data(), image.data.size());
+  cv::Mat rgb;
+  if (e == enc::BGR8) {
+    cv::cvtColor(rows, rgb, cv::COLOR_BGR2RGB);
+  } else if (e == enc::RGBA8) {
+    cv::cvtColor(rows, rgb, cv::COLOR_RGBA2RGB);
+  } else if (e == enc::BGRA8) {
+    cv::cvtColor(rows, rgb, cv::COLOR_BGRA2RGB);
+  } else if (e == enc::MONO8) {
+    cv::cvtColor(rows, rgb, cv::COLOR_GRAY2RGB);
+  } else if (e == enc::MONO16) {
     // Stretch 16-bit intensities to 8 bits the way cv_bridge does (divide by 256).
-    cv_bridge::CvImageConstPtr mono = cv_bridge::toCvCopy(image, enc::MONO16);
     cv::Mat mono8;
-    mono->image.convertTo(mono8, CV_8U, 1.0 / 256.0);
-    cv::Mat rgb;
+    rows.convertTo(mono8, CV_8U, 1.0 / 256.0);
     cv::cvtColor(mono8, rgb, cv::COLOR_GRAY2RGB);
-    return rgb;
+  } else {
+    throw carve::Error("image encoding '" + e + "' has no RGB conversion");  // table out of step
   }
-  return cv_bridge::toCvCopy(image, enc::RGB8)->image;
+  return rgb;
 }
 
 cv::Mat toDepthMetres(const sensor_msgs::Image& image) {
-  if (image.encoding == enc::TYPE_32FC1) {
-    cv::Mat depth = cv_bridge::toCvCopy(image, enc::TYPE_32FC1)->image;
-    cv::Mat invalid = depth <= 0;  // NaN compares false: stays NaN
-    depth.setTo(std::numeric_limits<float>::quiet_NaN(), invalid);
+  const carve::ImageLayout layout = checkedLayout(image, carve::ImageUse::kDepth);
+  const cv::Mat rows = carve::imageRowsView(layout, image.data.data(), image.data.size());
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  cv::Mat depth(rows.size(), CV_32FC1);
+  if (layout.is_float) {  // 32FC1 metres: <= 0, NaN and inf are invalid
+    for (int v = 0; v < rows.rows; ++v) {
+      const float* in = rows.ptr<float>(v);
+      float* out = depth.ptr<float>(v);
+      for (int u = 0; u < rows.cols; ++u) {
+        out[u] = std::isfinite(in[u]) && in[u] > 0.0f ? in[u] : nan;
+      }
+    }
     return depth;
   }
-  if (image.encoding == enc::TYPE_16UC1 || image.encoding == enc::MONO16) {
-    cv::Mat mm = cv_bridge::toCvCopy(image, enc::TYPE_16UC1)->image;
-    cv::Mat depth;
-    mm.convertTo(depth, CV_32F, 1e-3);
-    depth.setTo(std::numeric_limits<float>::quiet_NaN(), mm == 0);
-    return depth;
-  }
-  throw carve::Error("depth encoding '" + image.encoding +
-                     "' is not supported; valid: 32FC1 (m), 16UC1 (mm)");
+  // 16UC1 / mono16 millimetres: 0 is invalid.
+  rows.convertTo(depth, CV_32F, 1e-3);
+  depth.setTo(nan, rows == 0);
+  return depth;
 }
 
 sensor_msgs::ImagePtr toFloatImage(const cv::Mat& image, const std_msgs::Header& header) {
-  CV_Assert(image.type() == CV_32FC1);
-  return cv_bridge::CvImage(header, enc::TYPE_32FC1, image).toImageMsg();
+  if (image.type() != CV_32FC1 || image.dims != 2) {
+    throw carve::Error("toFloatImage: expected a CV_32FC1 image, got type " +
+                       cv::typeToString(image.type()));
+  }
+  auto msg = boost::make_shared<sensor_msgs::Image>();
+  msg->header = header;
+  msg->height = static_cast<std::uint32_t>(image.rows);
+  msg->width = static_cast<std::uint32_t>(image.cols);
+  msg->encoding = enc::TYPE_32FC1;
+  msg->is_bigendian = __BYTE_ORDER__ == __ORDER_BIG_ENDIAN__;
+  const std::size_t row_bytes = static_cast<std::size_t>(image.cols) * sizeof(float);
+  msg->step = static_cast<std::uint32_t>(row_bytes);
+  msg->data.resize(row_bytes * image.rows);
+  for (int v = 0; v < image.rows; ++v) {
+    std::memcpy(&msg->data[v * row_bytes], image.ptr<float>(v), row_bytes);
+  }
+  return msg;
 }
 
 sensor_msgs::CameraInfoPtr toCameraInfo(const carve::geometry::PinholeCamera& camera,
@@ -82,22 +116,30 @@ sensor_msgs::CameraInfoPtr toCameraInfo(const carve::geometry::PinholeCamera& ca
 }
 
 carve::geometry::PinholeCamera fromCameraInfo(const sensor_msgs::CameraInfo& info) {
-  return carve::geometry::PinholeCamera{info.K[0],
-                                        info.K[4],
-                                        info.K[2],
-                                        info.K[5],
-                                        static_cast<int>(info.width),
-                                        static_cast<int>(info.height)};
+  carve::CameraInfoFields fields;
+  fields.width = info.width;
+  fields.height = info.height;
+  fields.distortion_model = info.distortion_model;
+  fields.D = info.D;
+  std::copy(info.K.begin(), info.K.end(), fields.K.begin());
+  std::copy(info.P.begin(), info.P.end(), fields.P.begin());
+  const carve::CameraIntrinsics k = carve::checkCameraIntrinsics(fields);
+  return carve::geometry::PinholeCamera{k.fx, k.fy, k.cx, k.cy, k.width, k.height};
 }
 
 sensor_msgs::PointCloud2Ptr toOrganisedCloud(const cv::Mat& depth_m, const cv::Mat& rgb,
                                              const cv::Mat& confidence,
                                              const carve::geometry::PinholeCamera& camera,
                                              const std_msgs::Header& header) {
-  CV_Assert(depth_m.type() == CV_32FC1);
-  CV_Assert(rgb.empty() || rgb.type() == CV_8UC3);
-  CV_Assert(confidence.empty() ||
-            (confidence.type() == CV_32FC1 && confidence.size() == depth_m.size()));
+  if (depth_m.type() != CV_32FC1 || (!rgb.empty() && rgb.type() != CV_8UC3) ||
+      (!confidence.empty() &&
+       (confidence.type() != CV_32FC1 || confidence.size() != depth_m.size()))) {
+    throw carve::Error(
+        "toOrganisedCloud: expected CV_32FC1 depth, empty or CV_8UC3 rgb, empty or "
+        "CV_32FC1 confidence of the depth's size; got " +
+        cv::typeToString(depth_m.type()) + ", " + cv::typeToString(rgb.type()) + ", " +
+        cv::typeToString(confidence.type()));
+  }
   auto cloud = boost::make_shared<sensor_msgs::PointCloud2>();
   cloud->header = header;
   cloud->height = depth_m.rows;
@@ -115,7 +157,13 @@ sensor_msgs::PointCloud2Ptr toOrganisedCloud(const cv::Mat& depth_m, const cv::M
   cloud->fields = {field("x", 0), field("y", 4), field("z", 8), field("rgb", 16),
                    field("confidence", 20)};
   cloud->point_step = 32;
-  cloud->row_step = cloud->point_step * cloud->width;
+  const std::uint64_t row_step = std::uint64_t{cloud->point_step} * cloud->width;
+  if (row_step > std::numeric_limits<std::uint32_t>::max()) {
+    throw carve::Error("toOrganisedCloud: depth of width " + std::to_string(depth_m.cols) +
+                       " does not fit a PointCloud2 row (row_step " + std::to_string(row_step) +
+                       " > 2^32-1)");
+  }
+  cloud->row_step = static_cast<std::uint32_t>(row_step);
   cloud->data.assign(static_cast<std::size_t>(cloud->row_step) * cloud->height, 0);
 
   const float nan = std::numeric_limits<float>::quiet_NaN();

@@ -28,7 +28,7 @@ void HealthMonitor::setCalibratedCamera(const carve::geometry::PinholeCamera& ca
   calibrated_ = camera;
 }
 
-void HealthMonitor::noteImage(double) {
+void HealthMonitor::noteImage() {
   std::lock_guard<std::mutex> lock(mutex_);
   ++images_;
   last_image_wall_ = ros::WallTime::now();
@@ -39,11 +39,26 @@ void HealthMonitor::noteDropped() {
   ++dropped_;
 }
 
-void HealthMonitor::noteBadInput(const std::string& message) {
+void HealthMonitor::noteBadInput(const std::string& topic, const std::string& reason) {
   std::lock_guard<std::mutex> lock(mutex_);
   ++bad_inputs_;
-  last_bad_input_ = message;
+  if (bad_inputs_by_topic_.size() < 32) ++bad_inputs_by_topic_[topic];
+  last_bad_input_ = topic + ": " + reason;
   last_bad_input_wall_ = ros::WallTime::now();
+}
+
+void HealthMonitor::noteError(const std::string& what) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++errors_;
+  last_error_ = what;
+}
+
+void HealthMonitor::notePairing(std::uint64_t unpaired, const std::string& depth_topic,
+                                double tolerance_s) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  unpaired_ = unpaired;
+  depth_topic_ = depth_topic;
+  pairing_tolerance_s_ = tolerance_s;
 }
 
 void HealthMonitor::noteTfMissing(const std::string& message) {
@@ -52,9 +67,10 @@ void HealthMonitor::noteTfMissing(const std::string& message) {
   last_tf_missing_wall_ = ros::WallTime::now();
 }
 
-void HealthMonitor::noteReset() {
+void HealthMonitor::noteReset(const std::string& reason) {
   std::lock_guard<std::mutex> lock(mutex_);
   ++resets_;
+  last_reset_reason_ = reason;
 }
 
 void HealthMonitor::noteWindow(const carve::stream::WindowResult& window, double publish_ms,
@@ -73,6 +89,9 @@ void HealthMonitor::noteWindow(const carve::stream::WindowResult& window, double
   last_residual_ = window.alignment.residual;
   last_inliers_ = window.alignment.inliers;
   scale_ = window.scale;
+  recoveries_ = stats.recoveries;
+  segment_ = static_cast<std::uint32_t>(window.segment);
+  if (window.new_segment) last_segment_reason_ = window.segment_reason;
   if (!window.frames.empty()) estimated_ = window.frames.back().camera_original;
 }
 
@@ -91,7 +110,17 @@ void HealthMonitor::report(diagnostic_updater::DiagnosticStatusWrapper& status) 
   status.add("frames published", frames_output_);
   status.add("frames dropped (engine behind)", dropped_);
   status.add("bad inputs", bad_inputs_);
+  for (const auto& [topic, count] : bad_inputs_by_topic_)
+    status.add("bad inputs on " + topic, count);
+  status.add("errors caught", errors_);
   status.add("resets", resets_);
+  status.add("recoveries (chain restarted)", recoveries_);
+  status.add("segment", segment_);
+  if (!depth_topic_.empty()) {
+    status.add("images without metric depth within " + std::to_string(pairing_tolerance_s_) +
+                   " s on " + depth_topic_,
+               unpaired_);
+  }
   status.add("window inference (ms)", last_inference_ms_);
   status.add("window alignment + outputs (ms)", last_pipeline_ms_);
   status.add("window publish (ms)", last_publish_ms_);
@@ -109,6 +138,9 @@ void HealthMonitor::report(diagnostic_updater::DiagnosticStatusWrapper& status) 
   }
   if (!last_bad_input_.empty()) status.add("last bad input", last_bad_input_);
   if (!last_reject_reason_.empty()) status.add("last rejected window", last_reject_reason_);
+  if (!last_error_.empty()) status.add("last error caught", last_error_);
+  if (!last_reset_reason_.empty()) status.add("last reset", last_reset_reason_);
+  if (!last_segment_reason_.empty()) status.add("last new segment", last_segment_reason_);
   images_at_report_ = images_;
   keyframes_at_report_ = keyframes_;
   last_report_wall_ = now;

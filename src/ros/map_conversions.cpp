@@ -1,11 +1,14 @@
 #include "carve_ros/ros/map_conversions.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <utility>
 
 #include <sensor_msgs/point_cloud2_iterator.h>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/common/point_cloud_layout.h"
 
 namespace carve_ros {
 
@@ -150,52 +153,66 @@ nav_msgs::OccupancyGrid toOccupancyGrid(const carve::mapping::OccupancyGrid2D& g
   return msg;
 }
 
+namespace {
+
+template <typename T>
+T readValue(const std::uint8_t* p, bool swap) {
+  static_assert(sizeof(T) == 4, "4-byte fields only");
+  std::uint8_t bytes[4];
+  std::memcpy(bytes, p, 4);
+  if (swap) {
+    std::swap(bytes[0], bytes[3]);
+    std::swap(bytes[1], bytes[2]);
+  }
+  T value;
+  std::memcpy(&value, bytes, 4);
+  return value;
+}
+
+}  // namespace
+
 carve::mapping::PointCloud fromOrganisedCloud(const sensor_msgs::PointCloud2& cloud, int stride) {
-  const sensor_msgs::PointField* fx = nullptr;
-  const sensor_msgs::PointField* fy = nullptr;
-  const sensor_msgs::PointField* fz = nullptr;
-  const sensor_msgs::PointField* frgb = nullptr;
-  const sensor_msgs::PointField* fconf = nullptr;
-  for (const auto& f : cloud.fields) {
-    if (f.name == "x") fx = &f;
-    if (f.name == "y") fy = &f;
-    if (f.name == "z") fz = &f;
-    if (f.name == "rgb" || f.name == "rgba") frgb = &f;
-    if (f.name == "confidence") fconf = &f;
-  }
-  for (const auto* f : {fx, fy, fz}) {
-    if (!f || f->datatype != sensor_msgs::PointField::FLOAT32) {
-      throw carve::Error("cloud in frame '" + cloud.header.frame_id +
-                         "' needs float32 fields x, y, z");
-    }
-  }
-  if (cloud.data.size() < static_cast<std::size_t>(cloud.row_step) * cloud.height) {
-    throw carve::Error("cloud data is shorter than row_step x height");
-  }
+  if (stride < 1)
+    throw carve::Error("fromOrganisedCloud: stride must be >= 1, got " + std::to_string(stride));
+  carve::PointCloudFields fields;
+  fields.fields.reserve(cloud.fields.size());
+  for (const auto& f : cloud.fields)
+    fields.fields.push_back({f.name, f.offset, f.datatype, f.count});
+  fields.width = cloud.width;
+  fields.height = cloud.height;
+  fields.point_step = cloud.point_step;
+  fields.row_step = cloud.row_step;
+  fields.is_bigendian = cloud.is_bigendian != 0;
+  fields.data_size = cloud.data.size();
+  const carve::PointCloudLayout layout = carve::checkPointCloudLayout(fields);
+
   carve::mapping::PointCloud out;
-  out.reserve(cloud.width * cloud.height / (stride * stride) + 1);
-  const int row_stride = cloud.height > 1 ? stride : 1;
-  for (std::uint32_t v = 0; v < cloud.height; v += row_stride) {
-    for (std::uint32_t u = 0; u < cloud.width; u += stride) {
-      const std::uint8_t* p = &cloud.data[v * cloud.row_step + u * cloud.point_step];
-      float xyz[3];
-      std::memcpy(&xyz[0], p + fx->offset, 4);
-      std::memcpy(&xyz[1], p + fy->offset, 4);
-      std::memcpy(&xyz[2], p + fz->offset, 4);
-      if (!std::isfinite(xyz[0]) || !std::isfinite(xyz[1]) || !std::isfinite(xyz[2])) continue;
-      out.points.emplace_back(xyz[0], xyz[1], xyz[2]);
-      if (frgb) {
-        std::uint32_t packed;
-        std::memcpy(&packed, p + frgb->offset, 4);
+  // An empty cloud may claim any size on its other side (width 0, height 2^32-1, no data).
+  if (layout.width == 0 || layout.height == 0) return out;
+  const std::size_t col_stride = static_cast<std::size_t>(stride);
+  const std::size_t row_stride = layout.height > 1 ? col_stride : 1;
+  const std::size_t kept = ((layout.width + col_stride - 1) / col_stride) *
+                           ((layout.height + row_stride - 1) / row_stride);
+  out.points.reserve(kept);
+  if (layout.rgb) out.colors.reserve(kept);
+  if (layout.confidence) out.confidence.reserve(kept);
+  const bool swap = layout.swap_bytes;
+  for (std::size_t v = 0; v < layout.height; v += row_stride) {
+    for (std::size_t u = 0; u < layout.width; u += col_stride) {
+      const std::uint8_t* p = cloud.data.data() + layout.pointOffset(u, v);
+      const float x = readValue<float>(p + layout.x, swap);
+      const float y = readValue<float>(p + layout.y, swap);
+      const float z = readValue<float>(p + layout.z, swap);
+      if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) continue;
+      out.points.emplace_back(x, y, z);
+      if (layout.rgb) {
+        const auto packed = readValue<std::uint32_t>(p + *layout.rgb, swap);
         out.colors.push_back({static_cast<std::uint8_t>((packed >> 16) & 0xff),
                               static_cast<std::uint8_t>((packed >> 8) & 0xff),
                               static_cast<std::uint8_t>(packed & 0xff)});
       }
-      if (fconf) {
-        float conf;
-        std::memcpy(&conf, p + fconf->offset, 4);
-        out.confidence.push_back(conf);
-      }
+      if (layout.confidence)
+        out.confidence.push_back(readValue<float>(p + *layout.confidence, swap));
     }
   }
   return out;

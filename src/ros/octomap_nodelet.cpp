@@ -1,17 +1,18 @@
 // OctomapNodelet: fuses CarveNodelet's organised clouds into an OctoMap and publishes it the way
 // octomap_server does (same topic and parameter names), throttled and only on change, with a
-// map that can be rebuilt when poses change (the core's OctomapMapper keeps every keyframe).
+// map that can be rebuilt when poses change (the core's OctomapMapper keeps the keyframes).
+// Clouds wait for TF in a tf2_ros::MessageFilter and are integrated by one WorkerQueue thread;
+// resets (its own ~reset, CarveNodelet's Window.map_reset) and pruning go through the same
+// queue, so they happen in order with the clouds around them.
 
-#include <condition_variable>
-#include <deque>
+#include <atomic>
+#include <future>
 #include <memory>
 #include <mutex>
 #include <optional>
-#include <thread>
 
 #include <diagnostic_updater/diagnostic_updater.h>
 #include <message_filters/subscriber.h>
-#include <nav_msgs/OccupancyGrid.h>
 #include <nodelet/nodelet.h>
 #include <ros/ros.h>
 #include <sensor_msgs/PointCloud2.h>
@@ -19,107 +20,122 @@
 #include <tf2_ros/buffer.h>
 #include <tf2_ros/message_filter.h>
 #include <tf2_ros/transform_listener.h>
-#include <visualization_msgs/MarkerArray.h>
 #include <pluginlib/class_list_macros.hpp>
 
 #include "carve_ros/BoundingBoxQuery.h"
 #include "carve_ros/SaveMap.h"
-#include "carve_ros/core/mapping/ground_level.h"
-#include "carve_ros/core/mapping/occupied_voxels.h"
-#include "carve_ros/core/mapping/projected_map.h"
+#include "carve_ros/Window.h"
+#include "carve_ros/core/common/worker_queue.h"
 #include "carve_ros/ros/conversions.h"
 #include "carve_ros/ros/map_conversions.h"
+#include "carve_ros/ros/map_publisher.h"
 #include "carve_ros/ros/octomap_params.h"
+#include "carve_ros/ros/ros_log_sink.h"
+#include "carve_ros/ros/topics.h"
 
 namespace carve_ros {
+namespace {
+constexpr double kServiceWaitS = 5.0;
+}  // namespace
 
 class OctomapNodelet : public nodelet::Nodelet {
  public:
-  ~OctomapNodelet() override;
+  ~OctomapNodelet() override { shutdown(); }
 
  private:
+  struct Job {
+    enum class Kind { kCloud, kReset, kPrune } kind = Kind::kCloud;
+    carve::mapping::PointCloud cloud_C;
+    Eigen::Isometry3d T_W_C = Eigen::Isometry3d::Identity();
+    std::string reason;                        // kReset
+    std::shared_ptr<std::promise<void>> done;  // kReset from the service
+  };
+
   void onInit() override;
   void cloudCallback(const sensor_msgs::PointCloud2ConstPtr& cloud);
-  void workerLoop();
+  void windowCallback(const carve_ros::WindowConstPtr& window);
+  void onMapReset(const carve_ros::Window& window);
+  void handle(Job& job);
+  std::shared_future<void> queueReset(const std::string& reason);
   void publishMap();
-  void publishRenderings(const carve::mapping::MapChanges& changes, const std_msgs::Header& header);
-  // projected_map's ground level under ~projected_map/ground (nullopt: none / not found yet).
-  std::optional<double> groundLevel(const octomap::AbstractOccupancyOcTree& tree);
   bool resetService(std_srvs::Empty::Request&, std_srvs::Empty::Response&);
   bool clearBbxService(BoundingBoxQuery::Request& request, BoundingBoxQuery::Response&);
   bool saveMapService(SaveMap::Request& request, SaveMap::Response& response);
   void produceDiagnostics(diagnostic_updater::DiagnosticStatusWrapper& status);
+  void noteProblem(const std::string& what, bool rejected_cloud);
+  void shutdown();
 
   OctomapNodeletConfig config_;
   std::string config_error_;
+  std::unique_ptr<RosLogSinkHandle> log_sink_;
   std::unique_ptr<carve::mapping::OctomapMapper> mapper_;
-  carve::mapping::OccupancyGrid2D grid_;
-  std::optional<double> grid_ground_z_;  // the ground level grid_ was projected with
-  std::optional<double> ground_z_;       // the last estimate, for diagnostics (stats_mutex_)
 
   std::shared_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
   message_filters::Subscriber<sensor_msgs::PointCloud2> cloud_sub_;
   std::unique_ptr<tf2_ros::MessageFilter<sensor_msgs::PointCloud2>> tf_filter_;
-  ros::Publisher binary_pub_, full_pub_, markers_pub_, centers_pub_, grid_pub_;
+  ros::Subscriber window_sub_;
+  std::unique_ptr<MapPublisher> map_publisher_;
   ros::ServiceServer reset_srv_, clear_srv_, save_srv_;
-  ros::WallTimer publish_timer_,
-      diagnostics_timer_;  // wall time: a paused bag clock must not stop them
+  ros::WallTimer publish_timer_, diagnostics_timer_,
+      prune_timer_;  // wall time: a paused bag clock must not stop them
   std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
+  std::unique_ptr<carve::WorkerQueue<Job>> worker_;
+  std::atomic<bool> shut_down_{false};
 
-  struct Pending {
-    carve::mapping::PointCloud cloud_C;
-    Eigen::Isometry3d T_W_C;
-    std::int64_t id = 0;
-  };
-  std::mutex queue_mutex_;
-  std::condition_variable queue_cv_;
-  std::deque<Pending> queue_;
-  bool stop_ = false;
-  std::thread worker_;
+  std::int64_t next_id_ = 0;  // worker only: keyframe ids never collide across bag loops
+  std::optional<std::uint32_t> last_segment_;  // window callback only
 
   std::mutex stats_mutex_;
-  std::uint64_t clouds_in_ = 0, clouds_inserted_ = 0, clouds_dropped_ = 0, clouds_rejected_ = 0;
+  std::uint64_t clouds_in_ = 0, clouds_inserted_ = 0, clouds_rejected_ = 0, resets_ = 0;
+  std::uint64_t errors_ = 0;
   double last_insert_ms_ = 0.0, last_publish_ms_ = 0.0;
-  std::string last_problem_;
+  std::string last_problem_, last_reset_;
 };
-
-OctomapNodelet::~OctomapNodelet() {
-  {
-    std::lock_guard<std::mutex> lock(queue_mutex_);
-    stop_ = true;
-  }
-  queue_cv_.notify_all();
-  if (worker_.joinable()) worker_.join();
-}
 
 void OctomapNodelet::onInit() {
   ros::NodeHandle& nh = getNodeHandle();
   ros::NodeHandle& pnh = getPrivateNodeHandle();
+  log_sink_ = std::make_unique<RosLogSinkHandle>();
+  ScopedLogName log_name(getName());
   config_ = loadOctomapNodeletConfig(pnh, &config_error_);
   for (const auto& key : unknownParams(pnh, octomapNodeletParams()))
     NODELET_WARN("unknown parameter ~%s (ignored; config/octomap.yaml lists the valid ones)",
                  key.c_str());
   if (config_error_.empty()) config_error_ = validate(config_);
+  if (config_error_.empty()) {
+    try {
+      mapper_ = std::make_unique<carve::mapping::OctomapMapper>(config_.mapper);
+    } catch (const std::exception& e) {
+      config_error_ = e.what();
+    }
+  }
 
   diagnostics_ = std::make_unique<diagnostic_updater::Updater>(nh, pnh, getName());
   diagnostics_->setHardwareID("carve");
   diagnostics_->add("octomap", this, &OctomapNodelet::produceDiagnostics);
-  diagnostics_timer_ = nh.createWallTimer(
-      ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) { diagnostics_->force_update(); });
+  diagnostics_timer_ =
+      nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) {
+        try {
+          diagnostics_->force_update();
+        } catch (const std::exception& e) {
+          noteProblem(std::string("diagnostics: ") + e.what(), false);
+        }
+      });
   if (!config_error_.empty()) {
     NODELET_ERROR("not running: %s", config_error_.c_str());
     return;
   }
-  mapper_ = std::make_unique<carve::mapping::OctomapMapper>(config_.mapper);
 
-  binary_pub_ = nh.advertise<OctomapMsg>("octomap_binary", 1, config_.latch);
-  full_pub_ = nh.advertise<OctomapMsg>("octomap_full", 1, config_.latch);
-  markers_pub_ =
-      nh.advertise<visualization_msgs::MarkerArray>("occupied_cells_vis_array", 1, config_.latch);
-  centers_pub_ =
-      nh.advertise<sensor_msgs::PointCloud2>("octomap_point_cloud_centers", 1, config_.latch);
-  grid_pub_ = nh.advertise<nav_msgs::OccupancyGrid>("projected_map", 1, config_.latch);
+  map_publisher_ = std::make_unique<MapPublisher>(nh, config_);
+
+  carve::WorkerQueue<Job>::Options queue;
+  queue.name = getName() + " worker";
+  queue.capacity = static_cast<std::size_t>(config_.queue_size);
+  worker_ = std::make_unique<carve::WorkerQueue<Job>>(
+      queue, [this](Job& job) { handle(job); },
+      [this](const std::string& what) { noteProblem(what, true); });
+
   reset_srv_ = pnh.advertiseService("reset", &OctomapNodelet::resetService, this);
   clear_srv_ = pnh.advertiseService("clear_bbx", &OctomapNodelet::clearBbxService, this);
   save_srv_ = pnh.advertiseService("save_map", &OctomapNodelet::saveMapService, this);
@@ -131,152 +147,150 @@ void OctomapNodelet::onInit() {
       cloud_sub_, *tf_buffer_, config_.frame_id, 16, nh);
   tf_filter_->setTolerance(ros::Duration(config_.tf_timeout_s));
   tf_filter_->registerCallback(&OctomapNodelet::cloudCallback, this);
-  worker_ = std::thread(&OctomapNodelet::workerLoop, this);
+  window_sub_ = nh.subscribe(topics::kWindow, 8, &OctomapNodelet::windowCallback, this);
   publish_timer_ = nh.createWallTimer(ros::WallDuration(config_.publish_period_s),
                                       [this](const ros::WallTimerEvent&) { publishMap(); });
-  NODELET_INFO("OctomapNodelet: %.3f m voxels in %s, clouds from %s",
+  if (config_.prune_period_s > 0) {
+    prune_timer_ = nh.createWallTimer(ros::WallDuration(config_.prune_period_s),
+                                      [this](const ros::WallTimerEvent&) {
+                                        Job job;
+                                        job.kind = Job::Kind::kPrune;
+                                        worker_->push(std::move(job), /*keep=*/true);
+                                      });
+  }
+  NODELET_INFO("OctomapNodelet: %.3f m voxels in %s, clouds from %s, resets from %s (%s)",
                config_.mapper.integrator.resolution_m, config_.frame_id.c_str(),
-               cloud_sub_.getTopic().c_str());
+               cloud_sub_.getTopic().c_str(), window_sub_.getTopic().c_str(),
+               config_.on_reset == OnReset::kClear ? "clear" : "keep");
 }
 
 void OctomapNodelet::cloudCallback(const sensor_msgs::PointCloud2ConstPtr& cloud) {
-  Pending pending;
+  ScopedLogName log_name(getName());
+  if (shut_down_) return;
+  Job job;
   try {
-    pending.T_W_C = fromTransform(
+    job.T_W_C = fromTransform(
         tf_buffer_->lookupTransform(config_.frame_id, cloud->header.frame_id, cloud->header.stamp)
             .transform);
-    pending.cloud_C = fromOrganisedCloud(*cloud, config_.point_stride);
+    job.cloud_C = fromOrganisedCloud(*cloud, config_.point_stride);
   } catch (const std::exception& e) {
-    std::lock_guard<std::mutex> lock(stats_mutex_);
-    ++clouds_rejected_;
-    last_problem_ = cloud_sub_.getTopic() + ": " + e.what();
-    NODELET_WARN_THROTTLE(5.0, "dropping cloud: %s", last_problem_.c_str());
+    noteProblem(cloud_sub_.getTopic() + ": " + e.what(), true);
     return;
   }
-  pending.id = static_cast<std::int64_t>(cloud->header.stamp.toNSec());
   {
     std::lock_guard<std::mutex> lock(stats_mutex_);
     ++clouds_in_;
   }
-  std::lock_guard<std::mutex> lock(queue_mutex_);
-  if (static_cast<int>(queue_.size()) >= config_.queue_size) {
-    queue_.pop_front();
-    std::lock_guard<std::mutex> stats_lock(stats_mutex_);
-    ++clouds_dropped_;
-  }
-  queue_.push_back(std::move(pending));
-  queue_cv_.notify_one();
+  worker_->push(std::move(job));
 }
 
-void OctomapNodelet::workerLoop() {
-  while (true) {
-    Pending pending;
-    {
-      std::unique_lock<std::mutex> lock(queue_mutex_);
-      queue_cv_.wait(lock, [this] { return stop_ || !queue_.empty(); });
-      if (stop_) return;
-      pending = std::move(queue_.front());
-      queue_.pop_front();
-    }
-    const ros::WallTime start = ros::WallTime::now();
-    try {
-      mapper_->insertKeyframe(pending.id, pending.cloud_C, pending.T_W_C);
-      std::lock_guard<std::mutex> lock(stats_mutex_);
-      ++clouds_inserted_;
-      last_insert_ms_ = (ros::WallTime::now() - start).toSec() * 1e3;
-    } catch (const std::exception& e) {
-      // A bad cloud (a stamp seen twice, ...) never costs the map: skip it.
-      std::lock_guard<std::mutex> lock(stats_mutex_);
-      ++clouds_rejected_;
-      last_problem_ = e.what();
-      NODELET_WARN_THROTTLE(5.0, "cloud not inserted: %s", e.what());
-    }
+void OctomapNodelet::windowCallback(const carve_ros::WindowConstPtr& window) {
+  ScopedLogName log_name(getName());
+  if (shut_down_ || !window->map_reset) return;
+  try {
+    onMapReset(*window);
+  } catch (const std::exception& e) {
+    noteProblem(std::string("window callback: ") + e.what(), false);
   }
+}
+
+void OctomapNodelet::onMapReset(const carve_ros::Window& window) {
+  // The first map frame we hear of needs no clearing; a later one does (once per segment).
+  const bool first = !last_segment_.has_value();
+  if (!first && *last_segment_ == window.segment) return;
+  last_segment_ = window.segment;
+  if (first || config_.on_reset == OnReset::kKeep) return;
+  const std::string reason = "CarveNodelet started segment " + std::to_string(window.segment) +
+                             " (" + window.segment_reason + ")";
+  NODELET_WARN("%s: clearing the map (~on_reset clear)", reason.c_str());
+  queueReset(reason);
+}
+
+std::shared_future<void> OctomapNodelet::queueReset(const std::string& reason) {
+  Job job;
+  job.kind = Job::Kind::kReset;
+  job.reason = reason;
+  job.done = std::make_shared<std::promise<void>>();
+  std::shared_future<void> done = job.done->get_future().share();
+  worker_->clear();  // clouds of the old map that have not been integrated yet
+  worker_->push(std::move(job), /*keep=*/true);
+  return done;
+}
+
+void OctomapNodelet::handle(Job& job) {
+  ScopedLogName log_name(getName());
+  switch (job.kind) {
+    case Job::Kind::kReset: {
+      mapper_->reset();
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      ++resets_;
+      last_reset_ = job.reason;
+      job.done->set_value();
+      return;
+    }
+    case Job::Kind::kPrune:
+      mapper_->prune();
+      return;
+    case Job::Kind::kCloud:
+      break;
+  }
+  const ros::WallTime start = ros::WallTime::now();
+  mapper_->insertKeyframe(next_id_++, job.cloud_C, job.T_W_C);
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  ++clouds_inserted_;
+  last_insert_ms_ = (ros::WallTime::now() - start).toSec() * 1e3;
 }
 
 void OctomapNodelet::publishMap() {
-  const carve::mapping::MapChanges changes = mapper_->takeChanges();
-  if (!changes.any()) return;
+  ScopedLogName log_name(getName());
   const ros::WallTime start = ros::WallTime::now();
-  std_msgs::Header header;
-  header.stamp = ros::Time::now();
-  header.frame_id = config_.frame_id;
   try {
-    publishRenderings(changes, header);
+    const carve::mapping::MapChanges changes = mapper_->takeChanges();
+    if (!changes.any()) return;
+    std_msgs::Header header;
+    header.stamp = ros::Time::now();
+    header.frame_id = config_.frame_id;
+    map_publisher_->publish(*mapper_, changes, header);
   } catch (const std::exception& e) {
     // A rendering problem must not take the manager (and the map) down.
-    std::lock_guard<std::mutex> lock(stats_mutex_);
-    last_problem_ = std::string("publishing the map: ") + e.what();
-    NODELET_ERROR_THROTTLE(5.0, "%s", last_problem_.c_str());
+    noteProblem(std::string("publishing the map: ") + e.what(), false);
   }
   std::lock_guard<std::mutex> lock(stats_mutex_);
   last_publish_ms_ = (ros::WallTime::now() - start).toSec() * 1e3;
 }
 
-void OctomapNodelet::publishRenderings(const carve::mapping::MapChanges& changes,
-                                       const std_msgs::Header& header) {
-  mapper_->withMap([&](const carve::mapping::OctomapIntegrator& map) {
-    const auto& tree = map.tree();
-    if (binary_pub_.getNumSubscribers() > 0 || config_.latch)
-      binary_pub_.publish(toOctomapMsg(carve::mapping::serializeBinary(tree), header));
-    if (full_pub_.getNumSubscribers() > 0 || config_.latch)
-      full_pub_.publish(toOctomapMsg(carve::mapping::serializeFull(tree), header));
-    if (markers_pub_.getNumSubscribers() > 0 || centers_pub_.getNumSubscribers() > 0 ||
-        config_.latch) {
-      carve::mapping::OccupiedVoxelsOptions options;
-      options.min_z_m = config_.projection.occupancy_min_z_m;
-      options.max_z_m = config_.projection.occupancy_max_z_m;
-      const auto voxels = carve::mapping::collectOccupiedVoxels(tree, options);
-      markers_pub_.publish(toMarkerArray(voxels, header));
-      centers_pub_.publish(toCentersCloud(voxels, header));
-    }
-    if (grid_pub_.getNumSubscribers() > 0 || config_.latch) {
-      carve::mapping::ProjectionConfig projection = config_.projection;
-      projection.ground_z_m = groundLevel(tree);
-      // A new ground level moves the height band: every column must be projected again.
-      if (grid_.empty() || projection.ground_z_m != grid_ground_z_) {
-        grid_ = carve::mapping::projectMap(tree, projection);
-      } else {
-        carve::mapping::updateProjectedMap(tree, projection, changes, &grid_);
-      }
-      grid_ground_z_ = projection.ground_z_m;
-      grid_pub_.publish(toOccupancyGrid(grid_, header));
-    }
-  });
-}
-
-std::optional<double> OctomapNodelet::groundLevel(const octomap::AbstractOccupancyOcTree& tree) {
-  using carve::mapping::GroundReference;
-  if (config_.projected_ground == GroundReference::kNone) return std::nullopt;
-  if (config_.projected_ground == GroundReference::kZero) return 0.0;
-  const auto ground = carve::mapping::estimateGroundLevel(tree);
-  std::lock_guard<std::mutex> lock(stats_mutex_);
-  ground_z_ = ground;
-  return ground;
-}
-
 bool OctomapNodelet::resetService(std_srvs::Empty::Request&, std_srvs::Empty::Response&) {
-  {
-    std::lock_guard<std::mutex> lock(queue_mutex_);
-    queue_.clear();
+  if (!mapper_) return false;
+  const auto done = queueReset("~reset service");
+  // Answer once the map is empty, so a client's next look sees it so.
+  if (done.wait_for(std::chrono::duration<double>(kServiceWaitS)) != std::future_status::ready) {
+    NODELET_WARN("~reset: the worker did not reach the reset within %.0f s (it will)",
+                 kServiceWaitS);
+    return false;
   }
-  mapper_->reset();
-  grid_ = carve::mapping::OccupancyGrid2D();
-  grid_ground_z_.reset();
   NODELET_INFO("map reset");
   return true;
 }
 
 bool OctomapNodelet::clearBbxService(BoundingBoxQuery::Request& request,
                                      BoundingBoxQuery::Response&) {
-  mapper_->clearBoundingBox(Eigen::Vector3d(request.min.x, request.min.y, request.min.z),
-                            Eigen::Vector3d(request.max.x, request.max.y, request.max.z));
-  return true;
+  if (!mapper_) return false;
+  try {
+    mapper_->clearBoundingBox(Eigen::Vector3d(request.min.x, request.min.y, request.min.z),
+                              Eigen::Vector3d(request.max.x, request.max.y, request.max.z));
+    return true;
+  } catch (const std::exception& e) {
+    // The client sees the call fail; the reason goes to the log and diagnostics.
+    noteProblem(std::string("~clear_bbx: ") + e.what(), false);
+    NODELET_WARN("~clear_bbx refused: %s", e.what());
+    return false;
+  }
 }
 
 bool OctomapNodelet::saveMapService(SaveMap::Request& request, SaveMap::Response& response) {
   const std::string path = request.path.empty() ? config_.save_path : request.path;
   try {
+    if (!mapper_) throw std::runtime_error("the map is not running: " + config_error_);
     mapper_->save(path);
     const auto stats = mapper_->stats();
     response.success = true;
@@ -289,25 +303,46 @@ bool OctomapNodelet::saveMapService(SaveMap::Request& request, SaveMap::Response
   return true;
 }
 
+void OctomapNodelet::noteProblem(const std::string& what, bool rejected_cloud) {
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    if (rejected_cloud)
+      ++clouds_rejected_;
+    else
+      ++errors_;
+    last_problem_ = what;
+  }
+  NODELET_WARN_THROTTLE(5.0, "%s", what.c_str());
+}
+
 void OctomapNodelet::produceDiagnostics(diagnostic_updater::DiagnosticStatusWrapper& status) {
   if (!config_error_.empty()) {
     status.summary(diagnostic_msgs::DiagnosticStatus::ERROR, config_error_);
     return;
   }
   const auto stats = mapper_->stats();
+  const std::uint64_t dropped = worker_->dropped();
   std::lock_guard<std::mutex> lock(stats_mutex_);
   status.add("clouds received", clouds_in_);
   status.add("clouds inserted", clouds_inserted_);
-  status.add("clouds dropped (behind)", clouds_dropped_);
+  status.add("clouds dropped (behind)", dropped);
   status.add("clouds rejected", clouds_rejected_);
+  status.add("errors caught", errors_);
+  status.add("resets", resets_);
+  if (!last_reset_.empty()) status.add("last reset", last_reset_);
   status.add("known voxels", stats.known_voxels);
   status.add("occupied voxels", stats.occupied_voxels);
   status.add("map memory (MB)", stats.memory_bytes / 1e6);
+  const auto store = mapper_->storeStats();
+  status.add("stored keyframes", store.store.entries);
+  status.add("keyframe store (MB)", store.store.bytes / 1e6);
+  status.add("keyframes dropped from the store (budget)", store.store.dropped);
   status.add("last insert (ms)", last_insert_ms_);
   status.add("last publish (ms)", last_publish_ms_);
   status.add("rebuilds", mapper_->rebuildsCompleted());
   if (config_.projected_ground == carve::mapping::GroundReference::kAuto) {
-    status.add("projected_map ground z", ground_z_ ? std::to_string(*ground_z_) : "not found yet");
+    const auto ground_z = map_publisher_->groundLevel();
+    status.add("projected_map ground z", ground_z ? std::to_string(*ground_z) : "not found yet");
   }
   if (!last_problem_.empty()) status.add("last problem", last_problem_);
   if (clouds_inserted_ == 0) {
@@ -316,6 +351,21 @@ void OctomapNodelet::produceDiagnostics(diagnostic_updater::DiagnosticStatusWrap
   } else {
     status.summary(diagnostic_msgs::DiagnosticStatus::OK, "mapping");
   }
+}
+
+void OctomapNodelet::shutdown() {
+  // Inputs and timers first (no new work), then the worker; the mapper stops its own rebuild.
+  if (shut_down_.exchange(true)) return;
+  publish_timer_.stop();
+  diagnostics_timer_.stop();
+  prune_timer_.stop();
+  window_sub_.shutdown();
+  cloud_sub_.unsubscribe();
+  if (tf_filter_) tf_filter_->clear();
+  reset_srv_.shutdown();
+  clear_srv_.shutdown();
+  save_srv_.shutdown();
+  if (worker_) worker_->stop();
 }
 
 }  // namespace carve_ros

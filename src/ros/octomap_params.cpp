@@ -4,6 +4,12 @@ namespace carve_ros {
 
 using O = OctomapNodeletConfig;
 
+const std::vector<std::pair<std::string, OnReset>>& onResetNames() {
+  static const std::vector<std::pair<std::string, OnReset>> kNames = {{"clear", OnReset::kClear},
+                                                                      {"keep", OnReset::kKeep}};
+  return kNames;
+}
+
 const std::vector<ParamEntry<O>>& octomapNodeletParams() {
   static const std::vector<ParamEntry<O>> table = {
       param<std::string, O>(
@@ -62,6 +68,10 @@ const std::vector<ParamEntry<O>>& octomapNodeletParams() {
       param<double, O>(
           "store_voxel_size", [](O & c) -> auto& { return c.mapper.store.voxel_size_m; },
           "keyframe clouds kept for rebuilds are decimated to this voxel (m)"),
+      param<double, O>(
+          "store_max_mb", [](O & c) -> auto& { return c.store_max_mb; },
+          "byte budget of the stored keyframe clouds (MB, 0 = unbounded); oldest thinned, then "
+          "dropped from the store (not from the map)"),
       param<bool, O>(
           "latch", [](O & c) -> auto& { return c.latch; }, "latch the map topics"),
       param<double, O>(
@@ -76,6 +86,12 @@ const std::vector<ParamEntry<O>>& octomapNodeletParams() {
       param<int, O>(
           "queue_size", [](O & c) -> auto& { return c.queue_size; },
           "clouds waiting for integration; the oldest is dropped beyond"),
+      enumParam<OnReset, O>(
+          "on_reset", [](O & c) -> auto& { return c.on_reset; }, onResetNames(),
+          "when CarveNodelet resets its map frame (~reset, bag loop, image size change)"),
+      param<double, O>(
+          "prune_period_s", [](O & c) -> auto& { return c.prune_period_s; },
+          "prune the octree (same voxels, less memory) this often; 0 = never"),
       param<std::string, O>(
           "save_path", [](O & c) -> auto& { return c.save_path; },
           "file ~save_map writes when its request has no path (.bt or .ot)"),
@@ -89,15 +105,25 @@ OctomapNodeletConfig loadOctomapNodeletConfig(const ros::NodeHandle& pnh, std::s
     const std::string problem = entry.load(pnh, config);
     if (!problem.empty() && error && error->empty()) *error = problem;
   }
+  if (config.store_max_mb > 0) {
+    config.mapper.store.max_bytes = static_cast<std::size_t>(config.store_max_mb * 1e6);
+  }
   return config;
 }
 
 std::string validate(const OctomapNodeletConfig& config) {
   if (config.frame_id.empty() || config.frame_id[0] == '/')
     return "~frame_id '" + config.frame_id + "' must be non-empty and not start with '/'";
-  if (config.publish_period_s <= 0) return "~publish_period_s must be > 0";
+  if (!(config.publish_period_s > 0 && config.publish_period_s <= 3600))
+    return "~publish_period_s must be in (0, 3600] s";
+  if (!(config.tf_timeout_s > 0 && config.tf_timeout_s <= 60))
+    return "~tf_timeout_s must be in (0, 60] s";
+  if (!(config.store_max_mb >= 0 && config.store_max_mb <= 1e6))
+    return "~store_max_mb must be in [0, 1e6] MB (0 = unbounded)";
+  if (!(config.prune_period_s >= 0 && config.prune_period_s <= 1e6))
+    return "~prune_period_s must be >= 0 s (0 = never)";
   if (config.point_stride < 1) return "~point_stride must be >= 1";
-  if (config.queue_size < 1) return "~queue_size must be >= 1";
+  if (config.queue_size < 1 || config.queue_size > 1000) return "~queue_size must be in [1, 1000]";
   if (!(config.projection.min_height_m < config.projection.max_height_m))
     return "~projected_map/min_height must be below ~projected_map/max_height";
   const std::string mapper = config.mapper.validate();

@@ -6,14 +6,18 @@
 #include <sensor_msgs/PointCloud2.h>
 #include <boost/make_shared.hpp>
 
+#include <algorithm>
+#include <vector>
+
 #include "carve_ros/Window.h"
 #include "carve_ros/ros/conversions.h"
 #include "carve_ros/ros/topics.h"
 
 namespace carve_ros {
 
-WindowPublisher::WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& config)
-    : config_(config), anchor_(resolvedMapAlignment(config)) {
+WindowPublisher::WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& config,
+                                 std::string log_name)
+    : config_(config), log_name_(std::move(log_name)), anchor_(resolvedMapAlignment(config)) {
   depth_pub_ = nh.advertise<sensor_msgs::Image>(topics::kDepth, 4);
   confidence_pub_ = nh.advertise<sensor_msgs::Image>(topics::kDepthConfidence, 4);
   info_pub_ = nh.advertise<sensor_msgs::CameraInfo>(topics::kDepthCameraInfo, 4);
@@ -26,8 +30,16 @@ WindowPublisher::WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& 
 
 void WindowPublisher::reset() {
   path_.poses.clear();
+  // The latched path goes empty at once: rviz and late subscribers see the reset.
+  path_.header.stamp = ros::Time::now();
+  path_pub_.publish(boost::make_shared<nav_msgs::Path>(path_));
   anchor_.reset();
   last_tf_stamp_ = ros::Time();
+}
+
+std::string WindowPublisher::cameraFrame(const carve::stream::FrameOutput& frame) const {
+  if (!config_.camera_frame.empty()) return config_.camera_frame;
+  return frame.name.empty() ? "carve_camera_optical" : frame.name;
 }
 
 void WindowPublisher::anchorMap(const carve::stream::WindowResult& window,
@@ -35,28 +47,30 @@ void WindowPublisher::anchorMap(const carve::stream::WindowResult& window,
   const bool was_anchored = anchor_.anchored();
   std::optional<Eigen::Isometry3d> T_odom_camera;
   if (anchor_.mode() == carve::stream::MapAlignment::kOdom && tf_buffer_ &&
-      !window.frames.empty()) {
+      !window.frames.empty() && (window.first_in_chain || !was_anchored)) {
     ros::Time stamp;
     stamp.fromNSec(static_cast<std::uint64_t>(window.frames.front().stamp_ns));
     try {
-      T_odom_camera = fromTransform(
-          tf_buffer_->lookupTransform(config_.odom_frame, camera_frame, stamp, ros::Duration(0.2))
-              .transform);
+      T_odom_camera = fromTransform(tf_buffer_
+                                        ->lookupTransform(config_.odom_frame, camera_frame, stamp,
+                                                          ros::Duration(config_.tf_timeout_s))
+                                        .transform);
     } catch (const tf2::TransformException& e) {
-      ROS_WARN(
-          "map_alignment odom: no %s -> %s at the first frame (%s); the map is levelled "
-          "by gravity instead",
-          config_.odom_frame.c_str(), camera_frame.c_str(), e.what());
+      ROS_WARN_NAMED(log_name_,
+                     "map_alignment odom: no %s -> %s at the first frame (%s); the map is levelled "
+                     "by gravity instead",
+                     config_.odom_frame.c_str(), camera_frame.c_str(), e.what());
     }
   }
   anchor_.observe(window, T_odom_camera);
   if (!was_anchored && anchor_.anchored()) {
     const Eigen::Vector3d up = anchor_.T_map_chain().linear().transpose().col(2);
-    ROS_INFO(
-        "map frame '%s' fixed (%s): up in the pipeline's frame = (%.3f, %.3f, "
-        "%.3f), %d horizontal-surface normals agree",
-        config_.map_frame.c_str(), carve::stream::mapAlignmentName(anchor_.mode()).c_str(), up.x(),
-        up.y(), up.z(), anchor_.supportingNormals());
+    ROS_INFO_NAMED(log_name_,
+                   "map frame '%s' fixed (%s): up in the pipeline's frame = (%.3f, %.3f, "
+                   "%.3f), %d horizontal-surface normals agree",
+                   config_.map_frame.c_str(),
+                   carve::stream::mapAlignmentName(anchor_.mode()).c_str(), up.x(), up.y(), up.z(),
+                   anchor_.supportingNormals());
   }
 }
 
@@ -70,16 +84,17 @@ void WindowPublisher::publishTransform(const Eigen::Isometry3d& T_map_camera,
     tf_broadcaster_.sendTransform(toTransform(T_map_camera, header, camera_frame));
   } else {
     // REP 105: odom keeps its parent-less chain to the camera; we publish map -> odom so that
-    // map -> camera equals the estimate. T_map_odom = T_map_camera * T_odom_camera^-1.
+    // map -> camera equals the estimate. T_map_odom = T_map_camera * T_odom_camera^-1. publish()
+    // waited (bounded) for the window's newest stamp, so this lookup does not wait.
     if (!tf_buffer_) return;
     try {
       const auto T_odom_camera = fromTransform(
-          tf_buffer_->lookupTransform(config_.odom_frame, camera_frame, stamp, ros::Duration(0.2))
-              .transform);
+          tf_buffer_->lookupTransform(config_.odom_frame, camera_frame, stamp).transform);
       tf_broadcaster_.sendTransform(
           toTransform(T_map_camera * T_odom_camera.inverse(), header, config_.odom_frame));
     } catch (const tf2::TransformException& e) {
-      ROS_WARN_THROTTLE(5.0, "map -> %s not published: %s", config_.odom_frame.c_str(), e.what());
+      ROS_WARN_THROTTLE_NAMED(5.0, log_name_, "map -> %s not published: %s",
+                              config_.odom_frame.c_str(), e.what());
       return;
     }
   }
@@ -87,7 +102,6 @@ void WindowPublisher::publishTransform(const Eigen::Isometry3d& T_map_camera,
 }
 
 double WindowPublisher::publish(const carve::stream::WindowResult& window,
-                                const std::string& camera_frame,
                                 const carve::stream::ScaleEstimate& scale) {
   const ros::WallTime start = ros::WallTime::now();
   auto summary = boost::make_shared<carve_ros::Window>();
@@ -98,36 +112,26 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
   summary->scale_mode = carve::stream::scaleModeName(scale.mode);
   summary->alignment_residual = window.alignment.residual;
   summary->alignment_inliers = window.alignment.inliers;
+  summary->segment = static_cast<std::uint32_t>(std::max(0, window.segment));
+  summary->new_segment = window.new_segment;
+  summary->map_reset = window.first_in_chain;
+  summary->segment_reason = window.segment_reason;
   summary->rejected = window.rejected;
   summary->reject_reason = window.reason;
   summary->inference_ms = window.inference_ms;
   summary->alignment_ms = window.alignment_ms;
   summary->output_ms = window.output_ms;
 
-  anchorMap(window, camera_frame);
+  if (!window.frames.empty()) anchorMap(window, cameraFrame(window.frames.front()));
   const Eigen::Isometry3d T_map_chain = anchor_.T_map_chain();
+  std::vector<geometry_msgs::PoseStamped> poses;
+  poses.reserve(window.frames.size());
   for (const auto& frame : window.frames) {
-    const Eigen::Isometry3d T_map_camera = T_map_chain * frame.T_W_C;
-    std_msgs::Header header;
-    header.stamp.fromNSec(static_cast<std::uint64_t>(frame.stamp_ns));
-    header.frame_id = camera_frame;
-    if (depth_pub_.getNumSubscribers() > 0) depth_pub_.publish(toFloatImage(frame.depth, header));
-    if (confidence_pub_.getNumSubscribers() > 0 && !frame.confidence.empty())
-      confidence_pub_.publish(toFloatImage(frame.confidence, header));
-    info_pub_.publish(toCameraInfo(frame.camera, header));
-    if (points_pub_.getNumSubscribers() > 0)
-      points_pub_.publish(
-          toOrganisedCloud(frame.depth, frame.rgb, frame.confidence, frame.camera, header));
-
     geometry_msgs::PoseStamped pose;
-    pose.header.stamp = header.stamp;
+    pose.header.stamp.fromNSec(static_cast<std::uint64_t>(frame.stamp_ns));
     pose.header.frame_id = config_.map_frame;
-    pose.pose = toPose(T_map_camera);
-    pose_pub_.publish(boost::make_shared<geometry_msgs::PoseStamped>(pose));
-    path_.poses.push_back(pose);
-    publishTransform(T_map_camera, header.stamp, camera_frame);
-
-    summary->frame_stamps.push_back(header.stamp);
+    pose.pose = toPose(T_map_chain * frame.T_W_C);
+    summary->frame_stamps.push_back(pose.header.stamp);
     summary->poses.push_back(pose.pose);
     summary->fx.push_back(frame.camera.fx);
     summary->fy.push_back(frame.camera.fy);
@@ -135,17 +139,44 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
     summary->cy.push_back(frame.camera.cy);
     summary->width = frame.camera.width;
     summary->height = frame.camera.height;
-    summary->header.stamp = header.stamp;
+    summary->header.stamp = pose.header.stamp;
+    poses.push_back(pose);
+  }
+  if (summary->header.stamp.isZero()) summary->header.stamp = ros::Time::now();
+  // A new map frame is announced before its clouds (the map consumer clears first).
+  if (window.first_in_chain) window_pub_.publish(summary);
+
+  if (!config_.odom_frame.empty() && config_.publish_tf && tf_buffer_ && !poses.empty()) {
+    // One bounded wait for the newest stamp: then every older one is there too.
+    std::string why;
+    tf_buffer_->canTransform(config_.odom_frame, cameraFrame(window.frames.back()),
+                             poses.back().header.stamp, ros::Duration(config_.tf_timeout_s), &why);
+  }
+  for (std::size_t i = 0; i < window.frames.size(); ++i) {
+    const carve::stream::FrameOutput& frame = window.frames[i];
+    std_msgs::Header header;
+    header.stamp = poses[i].header.stamp;
+    header.frame_id = cameraFrame(frame);
+    if (depth_pub_.getNumSubscribers() > 0) depth_pub_.publish(toFloatImage(frame.depth, header));
+    if (confidence_pub_.getNumSubscribers() > 0 && !frame.confidence.empty())
+      confidence_pub_.publish(toFloatImage(frame.confidence, header));
+    if (info_pub_.getNumSubscribers() > 0) info_pub_.publish(toCameraInfo(frame.camera, header));
+    if (points_pub_.getNumSubscribers() > 0)
+      points_pub_.publish(
+          toOrganisedCloud(frame.depth, frame.rgb, frame.confidence, frame.camera, header));
+    pose_pub_.publish(boost::make_shared<geometry_msgs::PoseStamped>(poses[i]));
+    path_.poses.push_back(poses[i]);
+    publishTransform(T_map_chain * frame.T_W_C, header.stamp, header.frame_id);
   }
   if (!window.frames.empty()) {
-    while (static_cast<int>(path_.poses.size()) > config_.max_path_length) {
-      path_.poses.erase(path_.poses.begin());
+    const std::size_t max_length = static_cast<std::size_t>(std::max(1, config_.max_path_length));
+    if (path_.poses.size() > max_length) {
+      path_.poses.erase(path_.poses.begin(), path_.poses.end() - max_length);
     }
     path_.header.stamp = summary->header.stamp;
     path_pub_.publish(boost::make_shared<nav_msgs::Path>(path_));
   }
-  if (summary->header.stamp.isZero()) summary->header.stamp = ros::Time::now();
-  window_pub_.publish(summary);
+  if (!window.first_in_chain) window_pub_.publish(summary);
   return (ros::WallTime::now() - start).toSec() * 1e3;
 }
 

@@ -23,6 +23,7 @@
 #include <nlohmann/json.hpp>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/engine/cancel_token.h"
 #include "carve_ros/core/engine/cpu_runtime.h"
 #include "carve_ros/core/engine/flop_count.h"
 #include "carve_ros/core/engine/safetensors.h"
@@ -133,6 +134,32 @@ void synchronize(const at::Device& device) {
     at::empty({1}, at::TensorOptions().device(device)).cpu();  // waits for the stream
 }
 
+// How quickly a forward can be abandoned (CancelToken): the longest stretch of work between two
+// check points of one forward, from its start to its end. On CUDA the checks only see kernel
+// launches, so this bounds the CPU side only.
+struct CancelGaps {
+  Clock::time_point last;
+  std::string last_stage = "start";
+  double max_ms = 0.0;
+  std::string max_after;  // the check point the longest stretch began at
+  int checks = 0;
+
+  void reset() {
+    *this = CancelGaps();
+    last = Clock::now();
+  }
+  void note(const std::string& stage) {
+    const auto now = Clock::now();
+    const double ms = std::chrono::duration<double, std::milli>(now - last).count();
+    if (ms > max_ms) {
+      max_ms = ms;
+      max_after = last_stage;
+    }
+    last = now;
+    last_stage = stage;
+  }
+};
+
 int run(const Args& args) {
   const ModelConfig config = args.config_path.empty() ? ModelConfig::named(args.arch)
                                                       : ModelConfig::fromFile(args.config_path);
@@ -142,7 +169,7 @@ int run(const Args& args) {
                 " must be a multiple of the patch size " + std::to_string(config.patch_size));
   }
   const torch::ScalarType dtype = parseBackboneDtype(args.dtype);
-  configureCpuRuntime(args.threads);
+  configureCpuRuntime(args.threads, /*tune_allocator=*/true);  // the tool owns its process
   const at::Device device(args.device == "cuda" ? at::kCUDA : at::kCPU);
 
   std::fprintf(stderr, "building %s (%d threads)...\n", arch.c_str(), at::get_num_threads());
@@ -160,6 +187,14 @@ int run(const Args& args) {
   std::fprintf(stderr, "model ready in %.1f s: %.3f B parameters\n", msSince(t0) / 1000.0,
                params * 1e-9);
 
+  CancelToken cancel;  // never cancelled: its hook measures the stretches between check points
+  CancelGaps gaps;
+  cancel.setHook([&gaps](const char* stage, int index) {
+    ++gaps.checks;
+    gaps.note(index >= 0 ? std::string(stage) + " " + std::to_string(index) : stage);
+  });
+  model->setCancelToken(&cancel);
+
   at::manual_seed(0);
   const at::Tensor images = at::rand({args.frames, 3, args.height, args.width}).to(device);
   std::vector<double> times, cpu_times;  // wall and process CPU time (robust to a shared machine)
@@ -167,8 +202,10 @@ int run(const Args& args) {
   for (int i = 0; i < args.warmup + args.repeats; ++i) {
     const auto start = Clock::now();
     const std::clock_t cpu_start = std::clock();
+    gaps.reset();
     const VggtOutput out = model->forward(images);
     synchronize(device);
+    gaps.note("end");
     const double ms = msSince(start);
     const double cpu_ms = 1000.0 * static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
     out_h = out.depth.size(1);
@@ -181,6 +218,7 @@ int run(const Args& args) {
       cpu_times.push_back(cpu_ms);
     }
   }
+  model->setCancelToken(nullptr);
   if (args.profile) {
     c10::InferenceMode guard;
     auto start = Clock::now();
@@ -214,12 +252,14 @@ int run(const Args& args) {
                "  ms per window (median of %d): %.1f wall, %.1f CPU (all threads)\n  frames/s: "
                "%.3f\n  peak RSS: %.0f MB\n"
                "  GFLOP per window: %.1f (encoder %.1f, fusion %.1f, aggregator %.1f, camera %.2f, "
-               "depth %.1f, point %.1f)\n  achieved: %.1f GFLOP/s\n",
+               "depth %.1f, point %.1f)\n  achieved: %.1f GFLOP/s\n"
+               "  cancel: %d check points, longest stretch between two %.1f ms (after %s)\n",
                arch.c_str(), args.frames, args.width, args.height, static_cast<long>(out_w),
                static_cast<long>(out_h), args.dtype.c_str(), at::get_num_threads(),
                args.device.c_str(), args.repeats, median, cpu_median, args.frames * 1000.0 / median,
                rss, flops.total(), flops.encoder, flops.fusion, flops.aggregator, flops.camera_head,
-               flops.depth_head, flops.point_head, flops.total() / (median / 1000.0));
+               flops.depth_head, flops.point_head, flops.total() / (median / 1000.0), gaps.checks,
+               gaps.max_ms, gaps.max_after.c_str());
   nlohmann::json result = {{"arch", arch},
                            {"frames", args.frames},
                            {"width", args.width},
@@ -235,7 +275,10 @@ int run(const Args& args) {
                            {"cpu_ms_per_window", cpu_median},
                            {"frames_per_s", args.frames * 1000.0 / median},
                            {"peak_rss_mb", rss},
-                           {"gflop_per_window", flops.total()}};
+                           {"gflop_per_window", flops.total()},
+                           {"cancel_checks", gaps.checks},
+                           {"max_cancel_gap_ms", gaps.max_ms},
+                           {"max_cancel_gap_after", gaps.max_after}};
   std::cout << result.dump() << std::endl;
   return 0;
 }

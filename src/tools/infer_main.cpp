@@ -188,7 +188,9 @@ int run(const Args& args) {
   }
 
   start = Clock::now();
-  carve::engine::Runner runner(args.runner);
+  RunnerConfig runner_config = args.runner;
+  runner_config.useWholeProcess();  // --threads 0 = all cores, tuned allocator (cpu_runtime.h)
+  carve::engine::Runner runner(runner_config);
   std::cerr << "load: " << runner.loadSummary() << " in " << msSince(start) << " ms ("
             << args.runner.device << ", " << args.runner.dtype << ", " << runner.threads()
             << " threads)\n";

@@ -160,6 +160,7 @@ OfflineSummary OfflineRunner::run(const std::function<bool()>& interrupted) {
 
   // Engine.
   stream::EngineSpec spec = options_.spec;
+  spec.useWholeProcess();  // the CLI owns its process: every core, tuned allocator
   spec.kind = options_.engine;
   if (spec.kind.empty()) {
     const Frame first = dataset->frame(begin);

@@ -4,6 +4,8 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
+#include <string>
 
 #include <sensor_msgs/image_encodings.h>
 
@@ -37,35 +39,196 @@ TEST(ConversionsTest, BgrAndRgbaBecomeRgb) {
   EXPECT_EQ(toRgb(mono16).at<cv::Vec3b>(0, 0), cv::Vec3b(128, 128, 128));
 }
 
-TEST(ConversionsTest, BadImagesNameTheProblem) {
-  sensor_msgs::Image yuv = makeImage("yuv422", 2, 2, 2, 1);
+// The carve::Error message of f(), or "accepted". Anything else thrown fails the test.
+template <typename F>
+std::string errorOf(F&& f) {
   try {
-    toRgb(yuv);
-    FAIL() << "yuv422 accepted";
+    f();
   } catch (const carve::Error& e) {
-    EXPECT_NE(std::string(e.what()).find("'yuv422' is not supported; valid: rgb8"),
-              std::string::npos);
+    return e.what();
   }
-  sensor_msgs::Image empty = makeImage("rgb8", 0, 0, 3, 1);
-  EXPECT_THROW(toRgb(empty), carve::Error);
-  sensor_msgs::Image short_data = makeImage("rgb8", 4, 4, 3, 1);
-  short_data.data.resize(10);
-  try {
-    toRgb(short_data);
-    FAIL() << "short data accepted";
-  } catch (const carve::Error& e) {
-    EXPECT_NE(std::string(e.what()).find("too small for 4x4 rgb8"), std::string::npos);
-  }
+  return "accepted";
 }
 
-TEST(ConversionsTest, DepthMillimetresBecomeMetresWithNanForZero) {
-  sensor_msgs::Image mm = makeImage("16UC1", 2, 1, 1, 2);
-  const std::uint16_t values[2] = {1500, 0};
-  std::memcpy(mm.data.data(), values, sizeof(values));
-  const cv::Mat depth = toDepthMetres(mm);
-  EXPECT_FLOAT_EQ(depth.at<float>(0, 0), 1.5f);
-  EXPECT_TRUE(std::isnan(depth.at<float>(0, 1)));
-  EXPECT_THROW(toDepthMetres(makeImage("rgb8", 1, 1, 3, 1)), carve::Error);
+bool equal(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() &&
+         cv::countNonZero(cv::Mat(a != b).reshape(1)) == 0;
+}
+
+TEST(ConversionsTest, BadImagesNameTheProblem) {
+  sensor_msgs::Image yuv = makeImage("yuv422", 2, 2, 2, 1);
+  EXPECT_NE(errorOf([&] { toRgb(yuv); }).find("'yuv422' is not supported; valid: rgb8"),
+            std::string::npos);
+  EXPECT_EQ(errorOf([&] { toRgb(makeImage("rgb8", 0, 0, 3, 1)); }),
+            "image 'rgb8' 0x0: width and height must be > 0");
+  sensor_msgs::Image short_data = makeImage("rgb8", 4, 4, 3, 1);
+  short_data.data.resize(10);
+  EXPECT_EQ(errorOf([&] { toRgb(short_data); }),
+            "image 'rgb8' 4x4: data has 10 bytes < step*height 48 (step 12)");
+  sensor_msgs::Image short_step = makeImage("rgb8", 640, 480, 3, 1);
+  short_step.step = 1000;
+  EXPECT_EQ(errorOf([&] { toRgb(short_step); }),
+            "image 'rgb8' 640x480: step 1000 < width*bytes_per_pixel 1920");
+}
+
+// A driver whose buffer is padded: rows aligned to 16 bytes and 16 more bytes at the end. cv_bridge
+// threw on this (data.size() != step * height) and took the nodelet manager down (review B1).
+TEST(ConversionsTest, PaddedImageEqualsTheUnpaddedOne) {
+  sensor_msgs::Image dense = makeImage("bgr8", 5, 3, 3, 1);
+  for (std::size_t i = 0; i < dense.data.size(); ++i) dense.data[i] = static_cast<std::uint8_t>(i);
+  sensor_msgs::Image padded = dense;
+  padded.step = 16;
+  padded.data.assign(16 * 3 + 16, 0xab);
+  for (int v = 0; v < 3; ++v) {
+    std::memcpy(&padded.data[v * 16], &dense.data[v * dense.step], dense.step);
+  }
+  const cv::Mat a = toRgb(dense);
+  const cv::Mat b = toRgb(padded);
+  ASSERT_EQ(b.type(), CV_8UC3);
+  EXPECT_TRUE(equal(a, b));
+  EXPECT_EQ(b.at<cv::Vec3b>(2, 4), cv::Vec3b(44, 43, 42));  // bgr -> rgb of bytes 42..44
+  // Only longer-than-needed data, no row padding.
+  sensor_msgs::Image longer = dense;
+  longer.data.resize(dense.data.size() + 16, 0xcd);
+  EXPECT_TRUE(equal(a, toRgb(longer)));
+  // Depth too.
+  sensor_msgs::Image depth = makeImage("32FC1", 2, 2, 1, 4);
+  const float d[4] = {1.0f, 2.0f, 3.0f, 4.0f};
+  std::memcpy(depth.data.data(), d, sizeof(d));
+  sensor_msgs::Image depth_padded = depth;
+  depth_padded.step = 12;
+  depth_padded.data.assign(12 * 2 + 7, 0);
+  std::memcpy(&depth_padded.data[0], &d[0], 8);
+  std::memcpy(&depth_padded.data[12], &d[2], 8);
+  const cv::Mat da = toDepthMetres(depth);
+  const cv::Mat db = toDepthMetres(depth_padded);
+  EXPECT_TRUE(equal(da, db));
+  EXPECT_EQ(db.at<float>(1, 0), 3.0f);
+}
+
+// width * 4 wraps to 0 in uint32, so cv_bridge's own size check passed and it built a Mat over
+// the empty data: a segfault (review B3). Now an error, before anything is allocated.
+TEST(ConversionsTest, SizesThatWrapInUint32AreErrors) {
+  sensor_msgs::Image wrap;
+  wrap.encoding = "rgba8";
+  wrap.width = 1u << 30;
+  wrap.height = 1;
+  wrap.step = 0;
+  EXPECT_NE(errorOf([&] { toRgb(wrap); }).find("image 'rgba8' 1073741824x1: aspect ratio"),
+            std::string::npos);
+  wrap.encoding = "32FC1";
+  EXPECT_NE(errorOf([&] { toDepthMetres(wrap); }).find("depth image '32FC1' 1073741824x1"),
+            std::string::npos);
+  sensor_msgs::Image step_wrap = makeImage("mono8", 4, 2, 1, 1);
+  step_wrap.step = 1u << 31;  // step * height = 2^32 wraps to 0
+  EXPECT_NE(errorOf([&] { toRgb(step_wrap); }).find("< step*height 4294967296"), std::string::npos);
+}
+
+// 2x20000 mono8 is 40 KB, but would become a 518 x 5.18 M crop (8 GB) in preprocessing: refused
+// here from the header fields alone (the data is absent, so nothing could have been copied).
+TEST(ConversionsTest, ElongatedImageIsRefusedFromItsFields) {
+  sensor_msgs::Image tall;
+  tall.encoding = "mono8";
+  tall.width = 2;
+  tall.height = 20000;
+  tall.step = 2;
+  EXPECT_EQ(errorOf([&] { toRgb(tall); }),
+            "image 'mono8' 2x20000: aspect ratio 10000:1 is above the 8:1 limit");
+  tall.data.resize(40000);
+  EXPECT_NE(errorOf([&] { toRgb(tall); }).find("aspect ratio"), std::string::npos);
+}
+
+TEST(ConversionsTest, BigEndianSixteenBitGivesTheSamePixels) {
+  const std::uint16_t values[3] = {1500, 0, 40000};
+  for (const char* encoding : {"mono16", "16UC1"}) {
+    sensor_msgs::Image le = makeImage(encoding, 3, 1, 1, 2);
+    sensor_msgs::Image be = le;
+    be.is_bigendian = 1;
+    for (int i = 0; i < 3; ++i) {
+      le.data[2 * i] = values[i] & 0xff;
+      le.data[2 * i + 1] = values[i] >> 8;
+      be.data[2 * i] = values[i] >> 8;
+      be.data[2 * i + 1] = values[i] & 0xff;
+    }
+    const cv::Mat a = toDepthMetres(le);
+    const cv::Mat b = toDepthMetres(be);
+    EXPECT_FLOAT_EQ(b.at<float>(0, 0), 1.5f) << encoding;
+    EXPECT_TRUE(std::isnan(b.at<float>(0, 1))) << encoding;
+    EXPECT_FLOAT_EQ(b.at<float>(0, 2), 40.0f) << encoding;
+    EXPECT_FLOAT_EQ(a.at<float>(0, 2), b.at<float>(0, 2)) << encoding;
+  }
+  sensor_msgs::Image be = makeImage("mono16", 1, 1, 1, 2);
+  be.is_bigendian = 1;
+  be.data = {0x80, 0x00};  // big endian 0x8000 -> 128
+  EXPECT_EQ(toRgb(be).at<cv::Vec3b>(0, 0), cv::Vec3b(128, 128, 128));
+  sensor_msgs::Image be_float = makeImage("32FC1", 1, 1, 1, 4);
+  be_float.is_bigendian = 1;
+  const float two = 2.0f;
+  std::uint8_t bytes[4];
+  std::memcpy(bytes, &two, 4);
+  be_float.data = {bytes[3], bytes[2], bytes[1], bytes[0]};
+  EXPECT_EQ(toDepthMetres(be_float).at<float>(0, 0), 2.0f);
+}
+
+TEST(ConversionsTest, DepthAcceptsOnlyDepthEncodings) {
+  EXPECT_EQ(errorOf([&] { toDepthMetres(makeImage("rgb8", 1, 1, 3, 1)); }),
+            "depth image encoding 'rgb8' is not supported; valid: mono16, 32FC1, 16UC1");
+  EXPECT_NE(errorOf([&] { toRgb(makeImage("32FC1", 1, 1, 1, 4)); }).find("is not supported"),
+            std::string::npos);
+  sensor_msgs::Image zero = makeImage("16UC1", 0, 3, 1, 2);
+  EXPECT_NE(errorOf([&] { toDepthMetres(zero); }).find("must be > 0"), std::string::npos);
+}
+
+TEST(ConversionsTest, InvalidMetricDepthBecomesNan) {
+  sensor_msgs::Image m = makeImage("32FC1", 5, 1, 1, 4);
+  const float values[5] = {2.5f, 0.0f, -1.0f, std::numeric_limits<float>::infinity(),
+                           std::numeric_limits<float>::quiet_NaN()};
+  std::memcpy(m.data.data(), values, sizeof(values));
+  const cv::Mat depth = toDepthMetres(m);
+  EXPECT_EQ(depth.at<float>(0, 0), 2.5f);
+  for (int u = 1; u < 5; ++u) EXPECT_TRUE(std::isnan(depth.at<float>(0, u))) << u;
+}
+
+TEST(ConversionsTest, FloatImageRoundTripsAndRefusesOtherTypes) {
+  cv::Mat depth(2, 3, CV_32FC1);
+  for (int i = 0; i < 6; ++i) depth.at<float>(i / 3, i % 3) = 0.5f * i;
+  std_msgs::Header header;
+  header.frame_id = "cam";
+  const auto msg = toFloatImage(depth, header);
+  EXPECT_EQ(msg->encoding, "32FC1");
+  EXPECT_EQ(msg->step, 12u);
+  EXPECT_EQ(msg->header.frame_id, "cam");
+  ASSERT_EQ(msg->data.size(), 24u);
+  float first_row[3];
+  std::memcpy(first_row, msg->data.data(), sizeof(first_row));
+  EXPECT_EQ(first_row[1], 0.5f);
+  const cv::Mat back = toDepthMetres(*msg);
+  EXPECT_TRUE(std::isnan(back.at<float>(0, 0)));  // 0 m is invalid
+  EXPECT_EQ(back.at<float>(1, 2), 2.5f);
+  EXPECT_THROW(toFloatImage(cv::Mat(2, 2, CV_8UC1), header), carve::Error);
+}
+
+TEST(ConversionsTest, BadCameraInfoIsNamed) {
+  const carve::geometry::PinholeCamera camera{500.0, 510.0, 320.0, 240.0, 640, 480};
+  sensor_msgs::CameraInfo info = *toCameraInfo(camera, std_msgs::Header());
+  EXPECT_EQ(errorOf([&] { fromCameraInfo(info); }), "accepted");
+  sensor_msgs::CameraInfo zero_fx = info;
+  zero_fx.K[0] = 0.0;
+  EXPECT_EQ(errorOf([&] { fromCameraInfo(zero_fx); }),
+            "camera_info: K[0] (fx) must be > 0, got 0 (an uncalibrated camera)");
+  sensor_msgs::CameraInfo negative_fy = info;
+  negative_fy.K[4] = -510.0;
+  EXPECT_EQ(errorOf([&] { fromCameraInfo(negative_fy); }),
+            "camera_info: K[4] (fy) must be > 0, got -510");
+  sensor_msgs::CameraInfo nan_cx = info;
+  nan_cx.K[2] = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(errorOf([&] { fromCameraInfo(nan_cx); }), "camera_info: K[2] must be finite, got nan");
+  sensor_msgs::CameraInfo no_size = info;
+  no_size.width = 0;
+  EXPECT_EQ(errorOf([&] { fromCameraInfo(no_size); }),
+            "camera_info: width and height must be > 0, got 0x480");
+  EXPECT_EQ(errorOf([&] { fromCameraInfo(sensor_msgs::CameraInfo()); }),
+            "camera_info: width and height must be > 0, got 0x0");
 }
 
 TEST(ConversionsTest, CameraInfoFollowsRep104Layout) {

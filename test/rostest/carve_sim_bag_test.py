@@ -75,9 +75,21 @@ class CarveSimBagTest(unittest.TestCase):
         self.assertLess(ate, self.max_ate_m)
 
     def test_5_reset_clears_the_path(self):
+        with self.rec.lock:
+            self.assertGreater(self.rec.path_lengths[-1], 0, "no path before the reset")
         rospy.wait_for_service("/carve/reset", 10)
         response = rospy.ServiceProxy("/carve/reset", Trigger)()
         self.assertTrue(response.success, response.message)
+        # The worker has reset when the service answers, and published the path empty (latched:
+        # rviz and late subscribers see it so too).
+        deadline = time.time() + 5.0
+        while time.time() < deadline:
+            with self.rec.lock:
+                if self.rec.path_lengths[-1] == 0:
+                    break
+            time.sleep(0.1)
+        with self.rec.lock:
+            self.assertEqual(self.rec.path_lengths[-1], 0, "the path survived the reset")
         for name in ["/carve/pause", "/carve/resume"]:
             self.assertTrue(rospy.ServiceProxy(name, Trigger)().success)
 

@@ -26,10 +26,22 @@ inline std::filesystem::path sharedPath(const std::string& relative) {
 
 }  // namespace carve::test
 
-// Skips the current test, saying which shared file is missing and why the test needs it.
-#define CARVE_REQUIRE_SHARED(var, relative)                                               \
-  const std::filesystem::path var = ::carve::test::sharedPath(relative);                  \
-  if (var.empty()) {                                                                      \
-    GTEST_SKIP() << "SKIPPED: ../shared/" << (relative)                                   \
-                 << " is absent (set CARVE_SHARED_DIR to the shared folder to run this)"; \
+namespace carve::test {
+// CI always has ../shared: there a missing shared input is a failure, not a skip.
+inline bool inCi() {
+  const char* ci = std::getenv("CI");
+  return ci != nullptr && std::string(ci) == "true";
+}
+}  // namespace carve::test
+
+// Skips the current test, saying which shared file is missing and why the test needs it; with
+// CI=true it fails instead (a skipped parity test is no proof).
+#define CARVE_REQUIRE_SHARED(var, relative)                                                 \
+  const std::filesystem::path var = ::carve::test::sharedPath(relative);                    \
+  if (var.empty()) {                                                                        \
+    if (::carve::test::inCi()) {                                                            \
+      FAIL() << "../shared/" << (relative) << " is absent, and CI=true always has ../shared"; \
+    }                                                                                       \
+    GTEST_SKIP() << "SKIPPED: ../shared/" << (relative)                                     \
+                 << " is absent (set CARVE_SHARED_DIR to the shared folder to run this)";   \
   }

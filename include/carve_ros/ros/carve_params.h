@@ -33,11 +33,12 @@ struct CarveNodeletConfig {
   std::string gt_camera_frame = "camera_gt";
 
   // Scheduling.
-  int queue_size = 4;             // drop-oldest queue between the callback and the engine
-  double image_timeout_s = 5.0;   // diagnostics warn when no image arrived for this long
-  double tf_timeout_s = 0.5;      // how long to wait for TF at an image stamp
-  double time_jump_back_s = 1.0;  // a stamp this far behind the last one resets the pipeline
-  int max_path_length = 10000;    // poses kept in the published path
+  int queue_size = 4;                    // drop-oldest queue between the callback and the engine
+  double image_timeout_s = 5.0;          // diagnostics warn when no image arrived for this long
+  double tf_timeout_s = 0.5;             // how long to wait for TF at an image stamp
+  double time_jump_back_s = 1.0;         // a stamp this far behind the last one resets the pipeline
+  double depth_sync_tolerance_s = 0.02;  // metric depth pairs with an image this close in time
+  int max_path_length = 10000;           // poses kept in the published path
 
   // The streaming core (keyframes, windows, alignment, outputs, metric scale).
   carve::stream::PipelineConfig pipeline;

@@ -14,24 +14,35 @@
 #include "carve_ros/core/geometry/pinhole_camera.h"
 
 // Free conversions between core types and ROS messages, testable without a master.
+//
+// The from-message conversions are the ROS boundary: each checks the message field by field
+// (the ROS-free validators in core/common, shared with the bag reader) before touching its data,
+// and throws only carve::Error, naming the field, what was expected and what came. No message,
+// however its sizes lie or overflow, makes them read out of bounds or allocate more than its
+// own data (plus the image limits of core/common/image_limits.h).
 namespace carve_ros {
 
-// Any image cv_bridge can turn into RGB (rgb8, bgr8, rgba8, bgra8, mono8, mono16) -> CV_8UC3 RGB.
-// Throws carve::Error naming the encoding (and the valid ones) or the bad size.
+// rgb8, bgr8, rgba8, bgra8, mono8 or mono16 (scaled by 1/256) -> CV_8UC3 RGB (an owned copy).
+// Row padding and data longer than step * height are fine; big-endian mono16 is swapped. See
+// carve::checkImageLayout for what is rejected (zero, huge or elongated sizes, step < row,
+// short data, other encodings).
 cv::Mat toRgb(const sensor_msgs::Image& image);
 
-// A metric depth image (32FC1 metres or 16UC1 millimetres, REP 118) -> CV_32FC1 metres, NaN
-// invalid.
+// A metric depth image (32FC1 metres, or 16UC1 / mono16 millimetres, REP 118; either byte
+// order) -> CV_32FC1 metres, NaN invalid (32FC1 <= 0, NaN or inf; 16-bit 0). Same checks as toRgb.
 cv::Mat toDepthMetres(const sensor_msgs::Image& image);
 
-// CV_32FC1 -> 32FC1 image with the given header (NaN stays NaN: REP 118 invalid).
+// CV_32FC1 -> 32FC1 image with the given header (NaN stays NaN: REP 118 invalid). Throws
+// carve::Error for another type.
 sensor_msgs::ImagePtr toFloatImage(const cv::Mat& image, const std_msgs::Header& header);
 
 // plumb_bob, D = 0, K/P from the camera, R = I (DESIGN.md §4). Same header as its depth image.
 sensor_msgs::CameraInfoPtr toCameraInfo(const carve::geometry::PinholeCamera& camera,
                                         const std_msgs::Header& header);
 
-// The intrinsics in a CameraInfo (K); width/height from the message.
+// The intrinsics in a CameraInfo (K); width/height from the message. Throws carve::Error naming
+// the field unless usable (carve::checkCameraIntrinsics: sizes > 0, K/P/D finite, fx, fy > 0;
+// an uncalibrated camera's K = 0 is rejected too).
 carve::geometry::PinholeCamera fromCameraInfo(const sensor_msgs::CameraInfo& info);
 
 // Organised XYZRGB cloud in the camera optical frame from depth + camera: x,y,z float32 at

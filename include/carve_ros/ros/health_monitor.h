@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -25,11 +26,17 @@ class HealthMonitor {
   void setPaused(bool paused);
   void setCalibratedCamera(const carve::geometry::PinholeCamera& camera);
 
-  void noteImage(double stamp_s);
+  void noteImage();
   void noteDropped();
-  void noteBadInput(const std::string& message);
+  // A message dropped at the boundary: counted per topic, the reason shown (topic, field, what
+  // was expected).
+  void noteBadInput(const std::string& topic, const std::string& reason);
+  // An exception caught at a callback or worker boundary (the nodelet carried on).
+  void noteError(const std::string& what);
   void noteTfMissing(const std::string& message);
-  void noteReset();
+  // Images the approximate-time pairing has not matched with metric depth so far.
+  void notePairing(std::uint64_t unpaired, const std::string& depth_topic, double tolerance_s);
+  void noteReset(const std::string& reason);
   void noteWindow(const carve::stream::WindowResult& window, double publish_ms,
                   const carve::stream::PipelineStats& stats);
 
@@ -46,7 +53,12 @@ class HealthMonitor {
 
   std::uint64_t images_ = 0, images_at_report_ = 0;
   std::uint64_t keyframes_ = 0, keyframes_at_report_ = 0;
-  std::uint64_t dropped_ = 0, bad_inputs_ = 0, resets_ = 0;
+  std::uint64_t dropped_ = 0, bad_inputs_ = 0, resets_ = 0, errors_ = 0, recoveries_ = 0;
+  std::uint64_t unpaired_ = 0;
+  std::string depth_topic_, last_error_, last_reset_reason_, last_segment_reason_;
+  double pairing_tolerance_s_ = 0.0;
+  std::uint32_t segment_ = 0;
+  std::map<std::string, std::uint64_t> bad_inputs_by_topic_;
   std::uint64_t windows_ = 0, windows_rejected_ = 0, frames_output_ = 0;
   ros::WallTime last_image_wall_, last_report_wall_ = ros::WallTime::now();
   ros::WallTime last_tf_missing_wall_, last_bad_input_wall_;

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <ros/node_handle.h>
@@ -12,6 +13,14 @@
 
 namespace carve_ros {
 
+// What OctomapNodelet does when CarveNodelet defines its map frame anew (Window.map_reset: a
+// ~reset, a time jump back such as a bag loop, an image size change).
+enum class OnReset {
+  kClear,  // start an empty map: the old one is in a frame that no longer exists
+  kKeep,   // keep fusing into the same map (the new chain's frame is laid over the old one)
+};
+const std::vector<std::pair<std::string, OnReset>>& onResetNames();  // {"clear", "keep"}
+
 // OctomapNodelet's private parameters; octomap_server's names where they mean the same thing.
 struct OctomapNodeletConfig {
   std::string frame_id = "map";   // the map frame (octomap_server: frame_id)
@@ -21,6 +30,12 @@ struct OctomapNodeletConfig {
   int point_stride = 2;           // use every N-th pixel of the organised input cloud
   int queue_size = 8;             // clouds waiting for integration (oldest dropped beyond)
   std::string save_path = "map.bt";  // ~save_map with an empty path writes here
+  OnReset on_reset = OnReset::kClear;
+  double prune_period_s = 30.0;  // octomap's prune (same voxels, less memory) this often
+  // Byte budget of the keyframe clouds kept for re-posing (0 = unbounded). 256 MB keep about
+  // 1.5 h of keyframes at 2 per second; beyond it the oldest are thinned, then dropped (they
+  // stay in the map, they just can no longer be moved by a correction).
+  double store_max_mb = 256.0;
   carve::mapping::OctomapMapper::Config mapper;
   carve::mapping::ProjectionConfig projection;  // ground_z_m is set at run time (see ground)
   carve::mapping::GroundReference projected_ground = carve::mapping::GroundReference::kAuto;

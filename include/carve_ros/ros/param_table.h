@@ -3,6 +3,7 @@
 #include <functional>
 #include <sstream>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -31,6 +32,84 @@ std::string showValue(const T& value) {
 }
 inline std::string showValue(const std::string& value) { return "\"" + value + "\""; }
 
+// Reads ~name into value when it is set (fromParamValue: the value as the server holds it). A
+// value of another type is an error naming the key (roscpp's param() would silently keep the
+// default, or round 4.5 to an int); an int is accepted where a double is expected. Returns ""
+// or the error; `value` is unchanged on error.
+// "4.5 (a double)" for error messages.
+inline std::string describeParamValue(XmlRpc::XmlRpcValue& raw) {
+  using V = XmlRpc::XmlRpcValue;
+  std::ostringstream out;
+  raw.write(out);
+  switch (raw.getType()) {
+    case V::TypeBoolean:
+      out << " (a bool)";
+      break;
+    case V::TypeInt:
+      out << " (an integer)";
+      break;
+    case V::TypeDouble:
+      out << " (a double)";
+      break;
+    case V::TypeString:
+      out << " (a string)";
+      break;
+    case V::TypeArray:
+      out << " (a list)";
+      break;
+    case V::TypeStruct:
+      out << " (a dictionary)";
+      break;
+    default:
+      out << " (of another type)";
+      break;
+  }
+  return out.str();
+}
+
+template <typename T>
+std::string fromParamValue(const std::string& name, XmlRpc::XmlRpcValue& raw, T& value) {
+  using V = XmlRpc::XmlRpcValue;
+  const V::Type type = raw.getType();
+  if constexpr (std::is_same_v<T, bool>) {
+    if (type == V::TypeBoolean) {
+      value = static_cast<bool>(raw);
+      return "";
+    }
+    return "~" + name + " is " + describeParamValue(raw) + "; expected a bool (true/false)";
+  } else if constexpr (std::is_same_v<T, int>) {
+    if (type == V::TypeInt) {
+      value = static_cast<int>(raw);
+      return "";
+    }
+    return "~" + name + " is " + describeParamValue(raw) + "; expected an integer";
+  } else if constexpr (std::is_floating_point_v<T>) {
+    if (type == V::TypeDouble) {
+      value = static_cast<T>(static_cast<double>(raw));
+      return "";
+    }
+    if (type == V::TypeInt) {
+      value = static_cast<T>(static_cast<int>(raw));
+      return "";
+    }
+    return "~" + name + " is " + describeParamValue(raw) + "; expected a number";
+  } else {
+    static_assert(std::is_same_v<T, std::string>, "parameters are bool, int, float, string");
+    if (type == V::TypeString) {
+      value = static_cast<std::string>(raw);
+      return "";
+    }
+    return "~" + name + " is " + describeParamValue(raw) + "; expected a string";
+  }
+}
+
+template <typename T>
+std::string readParam(const ros::NodeHandle& nh, const std::string& name, T& value) {
+  XmlRpc::XmlRpcValue raw;
+  if (!nh.getParam(name, raw)) return "";
+  return fromParamValue(name, raw, value);
+}
+
 // param<int>("window_size", [](Config& c) -> int& { return c.pipeline.window_size; }, "...")
 template <typename T, typename Config, typename Access>
 ParamEntry<Config> param(const std::string& name, Access access, const std::string& doc) {
@@ -41,9 +120,7 @@ ParamEntry<Config> param(const std::string& name, Access access, const std::stri
     return showValue(access(const_cast<Config&>(config)));
   };
   entry.load = [name, access](const ros::NodeHandle& nh, Config& config) {
-    T& field = access(config);
-    nh.param<T>(name, field, field);
-    return std::string();
+    return readParam<T>(nh, name, access(config));
   };
   return entry;
 }
@@ -68,8 +145,8 @@ ParamEntry<Config> enumParam(const std::string& name, Access access,
   };
   entry.load = [name, access, names, valid, nameOf](const ros::NodeHandle& nh, Config& config) {
     Enum& field = access(config);
-    std::string text;
-    nh.param<std::string>(name, text, nameOf(field));
+    std::string text = nameOf(field);
+    if (std::string error = readParam<std::string>(nh, name, text); !error.empty()) return error;
     for (const auto& n : names) {
       if (n.first == text) {
         field = n.second;

@@ -18,24 +18,30 @@ namespace carve_ros {
 // cloud, pose, path, the Window summary and TF (map -> camera, or map -> odom through the
 // robot's tree). Poses are re-expressed in the map frame that ~map_alignment asks for (fixed by
 // the first window of each chain). Every message is stamped with its source image's stamp; a
-// transform is never sent twice with the same stamp.
+// transform is never sent twice with the same stamp. A window that defines the map frame anew
+// (the first of a run, after a reset) is announced on `window` before its frames go out, so a
+// map consumer clears before the new chain's clouds arrive. Runs on the worker thread.
 class WindowPublisher {
  public:
-  WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& config);
+  // `log_name`: the nodelet's name, for its log lines.
+  WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& config, std::string log_name);
 
   // Needed for map -> odom (the robot's odom -> camera at each stamp).
   void setTfBuffer(std::shared_ptr<tf2_ros::Buffer> buffer) { tf_buffer_ = std::move(buffer); }
   // Returns the wall time spent converting and publishing, in ms.
-  double publish(const carve::stream::WindowResult& window, const std::string& camera_frame,
+  double publish(const carve::stream::WindowResult& window,
                  const carve::stream::ScaleEstimate& scale);
-  void reset();  // clears the path, the map anchor and the TF stamp memory
+  // Clears the path (and publishes it empty), the map anchor and the TF stamp memory.
+  void reset();
 
  private:
   void anchorMap(const carve::stream::WindowResult& window, const std::string& camera_frame);
   void publishTransform(const Eigen::Isometry3d& T_map_camera, const ros::Time& stamp,
                         const std::string& camera_frame);
+  std::string cameraFrame(const carve::stream::FrameOutput& frame) const;
 
   const CarveNodeletConfig config_;
+  const std::string log_name_;
   ros::Publisher depth_pub_, confidence_pub_, info_pub_, points_pub_, pose_pub_, path_pub_,
       window_pub_;
   tf2_ros::TransformBroadcaster tf_broadcaster_;

@@ -1,11 +1,15 @@
 #include "internal/ros_messages.h"
 
+#include <algorithm>
+#include <cstdint>
 #include <cstring>
-#include <map>
 
 #include <opencv2/imgproc.hpp>
 
+#include "carve_ros/core/common/camera_intrinsics.h"
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/common/image_layout.h"
+#include "carve_ros/core/common/image_rows.h"
 
 namespace carve::dataset::internal {
 namespace {
@@ -72,36 +76,31 @@ RosImage decodeImage(const std::vector<std::uint8_t>& bytes, const std::string& 
   Cursor cursor(bytes.data(), bytes.size(), where);
   RosImage out;
   out.header = cursor.readHeader();
-  const auto height = cursor.read<std::uint32_t>();
-  const auto width = cursor.read<std::uint32_t>();
-  out.encoding = cursor.readString();
-  const auto big_endian = cursor.read<std::uint8_t>();
-  const auto step = cursor.read<std::uint32_t>();
-  const auto data_size = cursor.read<std::uint32_t>();
-  const std::uint8_t* pixels = cursor.readBytes(data_size);
-  // encoding -> (OpenCV type, bytes per pixel)
-  static const std::map<std::string, std::pair<int, int>> kEncodings = {
-      {"rgb8", {CV_8UC3, 3}},  {"bgr8", {CV_8UC3, 3}},   {"mono8", {CV_8UC1, 1}},
-      {"8UC1", {CV_8UC1, 1}},  {"16UC1", {CV_16UC1, 2}}, {"mono16", {CV_16UC1, 2}},
-      {"32FC1", {CV_32FC1, 4}}};
-  const auto encoding = kEncodings.find(out.encoding);
-  if (encoding == kEncodings.end()) {
-    throw Error(where + ": image encoding '" + out.encoding +
-                "' is not supported (supported: rgb8, bgr8, mono8, 16UC1, 32FC1)");
+  RawImageFields fields;
+  fields.height = cursor.read<std::uint32_t>();
+  fields.width = cursor.read<std::uint32_t>();
+  fields.encoding = cursor.readString();
+  fields.is_bigendian = cursor.read<std::uint8_t>() != 0;
+  fields.step = cursor.read<std::uint32_t>();
+  fields.data_size = cursor.read<std::uint32_t>();
+  const std::uint8_t* pixels = cursor.readBytes(fields.data_size);
+  out.encoding = fields.encoding;
+  ImageLayout layout;
+  try {
+    layout = checkImageLayout(fields, ImageUse::kAny);
+  } catch (const Error& e) {
+    throw Error(where + ": " + e.what());
   }
-  const auto [type, bytes_per_pixel] = encoding->second;
-  if (big_endian && bytes_per_pixel > 1) throw Error(where + ": big-endian images unsupported");
-  if (step < width * bytes_per_pixel || static_cast<std::uint64_t>(step) * height > data_size) {
-    throw Error(where + ": image " + std::to_string(width) + "x" + std::to_string(height) + " " +
-                out.encoding + " with step " + std::to_string(step) + " does not fit " +
-                std::to_string(data_size) + " bytes");
-  }
-  const cv::Mat view(static_cast<int>(height), static_cast<int>(width), type,
-                     const_cast<std::uint8_t*>(pixels), step);
-  if (out.encoding == "bgr8") {
-    cv::cvtColor(view, out.image, cv::COLOR_BGR2RGB);
+  // Colour conversions read the message's rows in place; the rest is copied out of them.
+  const auto rows = [&] { return imageRowsView(layout, pixels, fields.data_size); };
+  if (layout.encoding == "bgr8") {
+    cv::cvtColor(rows(), out.image, cv::COLOR_BGR2RGB);
+  } else if (layout.encoding == "rgba8") {
+    cv::cvtColor(rows(), out.image, cv::COLOR_RGBA2RGB);
+  } else if (layout.encoding == "bgra8") {
+    cv::cvtColor(rows(), out.image, cv::COLOR_BGRA2RGB);
   } else {
-    out.image = view.clone();
+    out.image = copyImageRows(layout, pixels, fields.data_size);
   }
   return out;
 }
@@ -111,13 +110,28 @@ RosCameraInfo decodeCameraInfo(const std::uint8_t* data, std::size_t size,
   Cursor cursor(data, size, where);
   RosCameraInfo info;
   info.header = cursor.readHeader();
-  info.height = static_cast<int>(cursor.read<std::uint32_t>());
-  info.width = static_cast<int>(cursor.read<std::uint32_t>());
-  cursor.readString();  // distortion_model
+  CameraInfoFields fields;
+  fields.height = cursor.read<std::uint32_t>();
+  fields.width = cursor.read<std::uint32_t>();
+  fields.distortion_model = cursor.readString();
   const auto d_count = cursor.read<std::uint32_t>();
-  cursor.readBytes(static_cast<std::size_t>(d_count) * 8);
-  for (double& k : info.K) k = cursor.read<double>();
-  return info;  // R, P, binning, roi are not needed
+  const std::size_t d_bytes = static_cast<std::size_t>(d_count) * sizeof(double);
+  const std::uint8_t* d = cursor.readBytes(d_bytes);  // checks the count before allocating
+  fields.D.resize(d_count);
+  if (d_bytes > 0) std::memcpy(fields.D.data(), d, d_bytes);
+  for (double& k : fields.K) k = cursor.read<double>();
+  for (int i = 0; i < 9; ++i) cursor.read<double>();  // R
+  for (double& p : fields.P) p = cursor.read<double>();
+  // binning and roi are not needed
+  info.width = static_cast<int>(std::min<std::uint32_t>(fields.width, INT32_MAX));
+  info.height = static_cast<int>(std::min<std::uint32_t>(fields.height, INT32_MAX));
+  info.intrinsics_problem = cameraIntrinsicsProblem(fields);
+  if (info.intrinsics_problem.empty()) {
+    std::copy(fields.K.begin(), fields.K.end(), info.K);
+  } else {
+    info.intrinsics_problem = where + ": camera_info: " + info.intrinsics_problem;
+  }
+  return info;
 }
 
 std::vector<RosTransform> decodeTfMessage(const std::uint8_t* data, std::size_t size,

@@ -5,6 +5,7 @@
 #include <lz4frame.h>
 #endif
 
+#include <algorithm>
 #include <cstring>
 #include <fstream>
 #include <map>
@@ -91,22 +92,58 @@ void RosbagReader::addConnection(const Connection& connection) {
 }
 
 std::vector<std::uint8_t> RosbagReader::loadChunk(const Chunk& chunk) const {
+  const std::string where =
+      "bag: " + file_.string() + ": chunk at byte " + std::to_string(chunk.data_pos);
+  // The sizes come from the file: a corrupted or crafted header can claim up to 4 GiB. The
+  // compressed bytes are bounded by the file (scan() checks); the uncompressed size is capped
+  // here, and the output grows only as the decompressor actually produces bytes, so a header
+  // that lies costs what the data really holds, not what it claims.
+  if (chunk.compression != "none" && chunk.uncompressed_size > kMaxChunkBytes) {
+    throw Error(where + " claims an uncompressed size of " +
+                std::to_string(chunk.uncompressed_size) + " bytes, above the limit of " +
+                std::to_string(kMaxChunkBytes) + " (1 GiB)");
+  }
   std::ifstream in(file_, std::ios::binary);
   in.seekg(static_cast<std::streamoff>(chunk.data_pos));
   std::vector<std::uint8_t> raw(chunk.data_size);
   in.read(reinterpret_cast<char*>(raw.data()), raw.size());
-  if (!in) throw Error("bag: " + file_.string() + ": truncated chunk");
+  if (!in) throw Error(where + ": truncated chunk");
   if (chunk.compression == "none") return raw;
+  const std::size_t claimed = chunk.uncompressed_size;
+  // Room for one byte more than claimed, so that a stream holding more shows as such. Start at
+  // a typical ratio over the compressed size and double while the decompressor needs room.
+  const std::size_t capacity = claimed + 1;
+  std::vector<std::uint8_t> out(
+      std::min(capacity, std::max<std::size_t>(raw.size() * 4, std::size_t{1} << 16)));
+  const auto grow = [&](std::size_t used) {
+    if (used < out.size()) return true;
+    if (out.size() >= capacity) return false;
+    out.resize(std::min(capacity, out.size() * 2));
+    return true;
+  };
   if (chunk.compression == "bz2") {
-    std::vector<std::uint8_t> out(chunk.uncompressed_size);
-    unsigned int out_size = chunk.uncompressed_size;
-    const int rc = BZ2_bzBuffToBuffDecompress(reinterpret_cast<char*>(out.data()), &out_size,
-                                              reinterpret_cast<char*>(raw.data()),
-                                              static_cast<unsigned int>(raw.size()), 0, 0);
-    if (rc != BZ_OK || out_size != chunk.uncompressed_size) {
-      throw Error("bag: " + file_.string() + ": bz2 chunk failed to decompress (code " +
-                  std::to_string(rc) + ")");
+    bz_stream stream{};
+    if (BZ2_bzDecompressInit(&stream, 0, 0) != BZ_OK) {
+      throw Error(where + ": cannot initialise bz2 decompression");
     }
+    stream.next_in = reinterpret_cast<char*>(raw.data());
+    stream.avail_in = static_cast<unsigned int>(raw.size());
+    std::size_t produced = 0;
+    int rc = BZ_OK;
+    while (rc == BZ_OK && grow(produced)) {
+      stream.next_out = reinterpret_cast<char*>(out.data() + produced);
+      stream.avail_out = static_cast<unsigned int>(out.size() - produced);
+      rc = BZ2_bzDecompress(&stream);
+      produced = out.size() - stream.avail_out;
+      if (rc == BZ_OK && stream.avail_in == 0 && stream.avail_out > 0) break;  // input ended
+    }
+    BZ2_bzDecompressEnd(&stream);
+    if (rc != BZ_STREAM_END || produced != claimed) {
+      throw Error(where + ": bz2 chunk failed to decompress (code " + std::to_string(rc) + ", " +
+                  (produced > claimed ? "more than" : std::to_string(produced) + " of") + " the " +
+                  std::to_string(claimed) + " bytes its header claims)");
+    }
+    out.resize(produced);
     return out;
   }
 #ifdef CARVE_HAVE_LZ4
@@ -114,11 +151,10 @@ std::vector<std::uint8_t> RosbagReader::loadChunk(const Chunk& chunk) const {
     // roslz4 writes standard LZ4 frames.
     LZ4F_dctx* context = nullptr;
     if (LZ4F_isError(LZ4F_createDecompressionContext(&context, LZ4F_VERSION))) {
-      throw Error("bag: " + file_.string() + ": cannot create an lz4 decompression context");
+      throw Error(where + ": cannot create an lz4 decompression context");
     }
-    std::vector<std::uint8_t> out(chunk.uncompressed_size);
     std::size_t in_pos = 0, out_pos = 0, rc = 1;
-    while (rc != 0 && in_pos < raw.size() && out_pos < out.size()) {
+    while (rc != 0 && in_pos < raw.size() && grow(out_pos)) {
       std::size_t in_size = raw.size() - in_pos, out_size = out.size() - out_pos;
       rc = LZ4F_decompress(context, out.data() + out_pos, &out_size, raw.data() + in_pos, &in_size,
                            nullptr);
@@ -127,16 +163,19 @@ std::vector<std::uint8_t> RosbagReader::loadChunk(const Chunk& chunk) const {
       out_pos += out_size;
     }
     LZ4F_freeDecompressionContext(context);
-    if (LZ4F_isError(rc) || out_pos != out.size()) {
-      throw Error("bag: " + file_.string() + ": lz4 chunk failed to decompress");
+    if (LZ4F_isError(rc) || out_pos != claimed) {
+      throw Error(where + ": lz4 chunk failed to decompress (" +
+                  (out_pos > claimed ? "more than" : std::to_string(out_pos) + " of") + " the " +
+                  std::to_string(claimed) + " bytes its header claims)");
     }
+    out.resize(out_pos);
     return out;
   }
   constexpr const char* kSupported = "none, bz2, lz4";
 #else
   constexpr const char* kSupported = "none, bz2 (built without liblz4)";
 #endif
-  throw Error("bag: " + file_.string() + ": chunk compression '" + chunk.compression +
+  throw Error(where + ": chunk compression '" + chunk.compression +
               "' is not supported (supported: " + kSupported + ")");
 }
 

@@ -86,8 +86,18 @@ torch::Tensor AggregatorImpl::encode(const torch::Tensor& images,
                 std::string(c10::str(high.sizes())));
   }
   torch::Tensor high_tokens = patch_embed->forward(normalize(high));  // [S,s^2 P,C]
-  for (auto& block : highres_fusion) tokens = block->forward(tokens, high_tokens);
+  for (std::size_t i = 0; i < highres_fusion.size(); ++i) {
+    checkCancel(cancel_, "highres fusion block", static_cast<int>(i));
+    tokens = highres_fusion[i]->forward(tokens, high_tokens);
+  }
   return tokens;
+}
+
+void AggregatorImpl::setCancelToken(const CancelToken* token) {
+  cancel_ = token;
+  patch_embed->setCancelToken(token);
+  for (auto& block : frame_blocks) block->setCancelToken(token);
+  for (auto& block : global_blocks) block->setCancelToken(token);
 }
 
 AggregatorOutput AggregatorImpl::forward(const torch::Tensor& images,
@@ -128,6 +138,8 @@ AggregatorOutput AggregatorImpl::forward(const torch::Tensor& images,
       for (int i = 0; i < a.aa_block_size; ++i) {
         const int layer = g * a.aa_block_size + i;
         const bool keep = std::binary_search(kept.begin(), kept.end(), layer);
+        checkCancel(cancel_, is_frame ? "aggregator frame block" : "aggregator global block",
+                    layer);
         if (is_frame) {
           tokens =
               frame_blocks[frame_idx++]->forward(tokens.view({frames, per_frame, dim}), frame_rope);

@@ -34,6 +34,11 @@ CameraHeadImpl::CameraHeadImpl(const CameraHeadConfig& config) : config_(config)
   pose_branch = register_module("pose_branch", Mlp(dim, dim / 2, kPoseDim));
 }
 
+void CameraHeadImpl::setCancelToken(const CancelToken* token) {
+  cancel_ = token;
+  for (auto& block : trunk) block->setCancelToken(token);
+}
+
 std::vector<torch::Tensor> CameraHeadImpl::forward(const torch::Tensor& last_layer) {
   const int64_t frames = last_layer.size(0);
   // The trunk attends across the frames of the window: [1,S,C].
@@ -42,6 +47,7 @@ std::vector<torch::Tensor> CameraHeadImpl::forward(const torch::Tensor& last_lay
   torch::Tensor pose;  // raw (pre-activation) running estimate [1,S,9]
   std::vector<torch::Tensor> outputs;
   for (int it = 0; it < config_.iterations; ++it) {
+    checkCancel(cancel_, "camera head iteration", it);
     const torch::Tensor input =
         pose.defined() ? embed_pose->forward(pose)
                        : embed_pose->forward(empty_pose_tokens.expand({1, frames, kPoseDim}));

@@ -3,7 +3,9 @@
 #include <malloc.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
+#include <thread>
 
 #include <ATen/Parallel.h>
 
@@ -13,16 +15,22 @@ extern "C" void openblas_set_num_threads(int num_threads) __attribute__((weak));
 
 namespace carve::engine {
 
-void configureCpuRuntime(int num_threads) {
+void configureCpuRuntime(int num_threads, bool tune_allocator) {
   if (num_threads > 0) {
     at::set_num_threads(num_threads);
     if (openblas_set_num_threads) openblas_set_num_threads(num_threads);
   }
 #ifdef M_MMAP_MAX
-  mallopt(M_MMAP_MAX, 0);              // serve big blocks from the heap ...
-  mallopt(M_TRIM_THRESHOLD, 1 << 30);  // ... and do not give them back after each layer
-  mallopt(M_TOP_PAD, 64 << 20);
+  if (tune_allocator) {
+    mallopt(M_MMAP_MAX, 0);              // serve big blocks from the heap ...
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);  // ... and do not give them back after each layer
+    mallopt(M_TOP_PAD, 64 << 20);
+  }
 #endif
+}
+
+int hardwareThreads() {
+  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
 }
 
 void reexecWithTunedBlas(char** argv) {

@@ -73,8 +73,10 @@ torch::Tensor FeatureFusionBlockImpl::forward(const torch::Tensor& x, const torc
                                               std::vector<int64_t> size) {
   torch::Tensor out = x;
   if (!resConfUnit1.is_empty()) out = out + resConfUnit1->forward(skip);
+  checkCancel(cancel_, "DPT fusion residual unit");
   out = resConfUnit2->forward(out);
   if (size.empty()) size = {out.size(2) * 2, out.size(3) * 2};
+  checkCancel(cancel_, "DPT fusion output convolution");
   return out_conv->forward(resizeBilinear(out, size[0], size[1]));
 }
 
@@ -108,6 +110,11 @@ DptHeadImpl::DptHeadImpl(const DptHeadConfig& config, int64_t dim_in, int64_t pa
                                             conv(32, config.output_dim, 1, 1, 0)));
 }
 
+void DptHeadImpl::setCancelToken(const CancelToken* token) {
+  cancel_ = token;
+  for (auto& block : refinenet) block->setCancelToken(token);
+}
+
 std::pair<torch::Tensor, torch::Tensor> DptHeadImpl::forward(const AggregatorOutput& tokens,
                                                              int64_t image_h, int64_t image_w,
                                                              int64_t out_h, int64_t out_w) {
@@ -115,6 +122,7 @@ std::pair<torch::Tensor, torch::Tensor> DptHeadImpl::forward(const AggregatorOut
   std::vector<torch::Tensor> values, confs;
   for (int64_t begin = 0; begin < frames; begin += kFramesPerChunk) {
     const int64_t count = std::min(kFramesPerChunk, frames - begin);
+    checkCancel(cancel_, "DPT chunk at frame", static_cast<int>(begin));
     auto [v, c] = forwardChunk(tokens, begin, count, image_h, image_w, out_h, out_w);
     values.push_back(v);
     confs.push_back(c);
@@ -149,14 +157,20 @@ std::pair<torch::Tensor, torch::Tensor> DptHeadImpl::forwardChunk(const Aggregat
   for (int k = 0; k < 4; ++k) rn.push_back(layer_rn[k]->forward(maps[k]));
   maps.clear();
   auto sizeOf = [](const torch::Tensor& t) { return std::vector<int64_t>{t.size(2), t.size(3)}; };
+  checkCancel(cancel_, "DPT refinenet", 4);
   torch::Tensor out = refinenet[3]->forward(rn[3], {}, sizeOf(rn[2]));
+  checkCancel(cancel_, "DPT refinenet", 3);
   out = refinenet[2]->forward(out, rn[2], sizeOf(rn[1]));
+  checkCancel(cancel_, "DPT refinenet", 2);
   out = refinenet[1]->forward(out, rn[1], sizeOf(rn[0]));
+  checkCancel(cancel_, "DPT refinenet", 1);
   out = refinenet[0]->forward(out, rn[0], {});
   rn.clear();
+  checkCancel(cancel_, "DPT output convolution", 1);
   out = output_conv1->forward(out);
   out = resizeBilinear(out, out_h, out_w);
   addDptPositionEmbedding(out, image_w, image_h);
+  checkCancel(cancel_, "DPT output convolution", 2);
   out = output_conv2->forward(out);  // [B,output_dim,oh,ow]
 
   const torch::Tensor fmap = out.permute({0, 2, 3, 1});

@@ -1,8 +1,10 @@
 #include "carve_ros/core/engine/model_config.h"
 
 #include <algorithm>
+#include <cstdint>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <map>
 #include <set>
 #include <sstream>
@@ -26,10 +28,7 @@ class SectionReader {
   }
 
   void read(const std::string& key, int& value) {
-    if (const json* v = find(key)) {
-      if (!v->is_number_integer()) fail(keyPath(key), "an integer", *v);
-      value = v->get<int>();
-    }
+    if (const json* v = find(key)) value = toInt(keyPath(key), *v, *v, "an integer");
   }
   void read(const std::string& key, double& value) {
     if (const json* v = find(key)) {
@@ -53,10 +52,8 @@ class SectionReader {
     if (const json* v = find(key)) {
       if (!v->is_array()) fail(keyPath(key), "an array of integers", *v);
       std::vector<int> out;
-      for (const json& item : *v) {
-        if (!item.is_number_integer()) fail(keyPath(key), "an array of integers", *v);
-        out.push_back(item.get<int>());
-      }
+      for (const json& item : *v)
+        out.push_back(toInt(keyPath(key), item, *v, "an array of integers"));
       value = out;
     }
   }
@@ -95,6 +92,17 @@ class SectionReader {
     claimed_.insert(key);
     auto it = object_.find(key);
     return it == object_.end() ? nullptr : &*it;
+  }
+  // A JSON integer that fits an int: get<int>() would silently truncate 4294967297 to 1.
+  int toInt(const std::string& key_path, const json& item, const json& whole,
+            const std::string& expected) const {
+    if (!item.is_number_integer()) fail(key_path, expected, whole);
+    const bool fits = item.is_number_unsigned()
+                          ? item.get<std::uint64_t>() <= std::numeric_limits<int>::max()
+                          : item.get<std::int64_t>() >= std::numeric_limits<int>::min() &&
+                                item.get<std::int64_t>() <= std::numeric_limits<int>::max();
+    if (!fits) fail(key_path, expected + " within the range of int", whole);
+    return static_cast<int>(item.get<std::int64_t>());
   }
   std::string keyPath(const std::string& key) const {
     return path_.empty() ? key : path_ + "." + key;
@@ -164,6 +172,54 @@ std::vector<int> ModelConfig::keptLayers() const {
 }
 
 std::string ModelConfig::validate() const {
+  // Upper bounds far above any VGGT/CARVE checkpoint (VGGT-1B: 1024 wide, 24 deep, 16 heads), so
+  // that a corrupted config.json fails here by name instead of as a giant allocation later.
+  const std::pair<const char*, int> kSizes[] = {{"img_size", img_size},
+                                                {"encoder.embed_dim", encoder.embed_dim},
+                                                {"aggregator.embed_dim", aggregator.embed_dim},
+                                                {"camera_head.dim_in", camera_head.dim_in},
+                                                {"depth_head.features", depth_head.features},
+                                                {"point_head.features", point_head.features}};
+  for (const auto& [name, value] : kSizes) {
+    if (value > 16384) return std::string(name) + " = " + std::to_string(value) + " is above 16384";
+  }
+  const std::pair<const char*, int> kCounts[] = {
+      {"patch_size", patch_size},
+      {"encoder.depth", encoder.depth},
+      {"encoder.num_heads", encoder.num_heads},
+      {"encoder.num_register_tokens", encoder.num_register_tokens},
+      {"aggregator.depth", aggregator.depth},
+      {"aggregator.num_heads", aggregator.num_heads},
+      {"aggregator.num_register_tokens", aggregator.num_register_tokens},
+      {"aggregator.aa_block_size", aggregator.aa_block_size},
+      {"camera_head.trunk_depth", camera_head.trunk_depth},
+      {"camera_head.num_heads", camera_head.num_heads},
+      {"camera_head.iterations", camera_head.iterations},
+      {"depth_head.output_dim", depth_head.output_dim},
+      {"point_head.output_dim", point_head.output_dim},
+      {"carve.highres_scale", carve.highres_scale},
+      {"carve.fusion_blocks", carve.fusion_blocks},
+      {"carve.num_heads", carve.num_heads}};
+  for (const auto& [name, value] : kCounts) {
+    if (value > 1024) return std::string(name) + " = " + std::to_string(value) + " is above 1024";
+  }
+  for (const auto* head : {&depth_head, &point_head}) {
+    for (int oc : head->out_channels) {
+      if (oc > 16384) {
+        return std::string(head == &depth_head ? "depth_head" : "point_head") +
+               ".out_channels entry " + std::to_string(oc) + " is above 16384";
+      }
+    }
+  }
+  const std::pair<const char*, double> kRatios[] = {
+      {"encoder.mlp_ratio", encoder.mlp_ratio},
+      {"aggregator.mlp_ratio", aggregator.mlp_ratio},
+      {"camera_head.mlp_ratio", camera_head.mlp_ratio}};
+  for (const auto& [name, value] : kRatios) {
+    if (!(value > 0.0 && value <= 64.0)) {
+      return std::string(name) + " must be in (0, 64], got " + std::to_string(value);
+    }
+  }
   if (architecture != "vggt" && architecture != "carve") {
     return "architecture '" + architecture + "' is unknown (vggt|carve)";
   }
@@ -230,7 +286,7 @@ ModelConfig ModelConfig::fromJson(const std::string& text, const std::string& so
   json root;
   try {
     root = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // parse_error; out_of_range for numbers beyond double
     throw Error("model config " + source + ": invalid JSON: " + e.what());
   }
   ModelConfig m;

@@ -8,6 +8,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/common/image_limits.h"
 
 namespace carve::engine {
 namespace {
@@ -115,10 +116,14 @@ std::string matTypeName(const cv::Mat& image) { return cv::typeToString(image.ty
 
 }  // namespace
 
+const EnumNames<PreprocessMode>& preprocessModeNames() {
+  static const EnumNames<PreprocessMode> names = {{"crop", PreprocessMode::kCrop},
+                                                  {"pad", PreprocessMode::kPad}};
+  return names;
+}
+
 PreprocessMode preprocessModeFromString(const std::string& name) {
-  if (name == "crop") return PreprocessMode::kCrop;
-  if (name == "pad") return PreprocessMode::kPad;
-  throw Error("preprocess mode '" + name + "' is unknown (expected crop or pad)");
+  return enumFromName(preprocessModeNames(), name, "preprocess mode");
 }
 
 const char* preprocessModeName(PreprocessMode mode) {
@@ -224,6 +229,15 @@ PreprocessedImage preprocessImage(const cv::Mat& image, const PreprocessConfig& 
     throw Error("PreprocessConfig: " + error);
   }
   const cv::Mat rgb = toRgb8(image);
+  // Crop mode scales the width to the target before cropping the height, so a tall image
+  // (2x20000) would first become 518 x 5.18 M, 8 GB (review B9): refuse beyond 8:1 first.
+  if (config.mode == PreprocessMode::kCrop &&
+      static_cast<std::int64_t>(rgb.rows) > std::int64_t{kMaxImageAspectRatio} * rgb.cols) {
+    throw Error("preprocessImage: image " + std::to_string(rgb.cols) + "x" +
+                std::to_string(rgb.rows) + " is taller than " +
+                std::to_string(kMaxImageAspectRatio) + ":1 (crop mode would resize it to " +
+                std::to_string(config.target_size_px) + " wide before cropping)");
+  }
   const int w = rgb.cols;
   const int h = rgb.rows;
   const int target = config.target_size_px;

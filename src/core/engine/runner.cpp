@@ -3,7 +3,6 @@
 #include <chrono>
 #include <cstring>
 #include <filesystem>
-#include <thread>
 
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
@@ -12,7 +11,9 @@
 
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/common/log.h"
+#include "carve_ros/core/engine/cancel_token.h"
 #include "carve_ros/core/engine/cpu_runtime.h"
+#include "carve_ros/core/engine/engine_settings.h"
 #include "carve_ros/core/engine/image_tensor.h"
 #include "carve_ros/core/engine/model_config.h"
 #include "carve_ros/core/engine/pose_decoding.h"
@@ -49,20 +50,16 @@ std::string RunnerConfig::validate() const {
   if (!key_mapping.empty() && !fs::is_regular_file(key_mapping)) {
     return "key_mapping: no such file '" + key_mapping + "'";
   }
-  if (device != "cpu" && device != "cuda" && device.rfind("cuda:", 0) != 0) {
-    return "device: '" + device + "' is unknown (expected cpu, cuda or cuda:N)";
-  }
-  if (dtype != "fp32" && dtype != "bf16" && dtype != "fp16") {
-    return "dtype: '" + dtype + "' is unknown (expected fp32, bf16 or fp16)";
-  }
-  if (dtype == "fp16" && device == "cpu") {
-    return "dtype: fp16 needs CUDA: LibTorch's CPU GEMM has no half; use bf16 or fp32";
-  }
-  if (threads < 0) return "threads: must be >= 0 (0 = all cores), got " + std::to_string(threads);
-  if (mode != "crop" && mode != "pad") {
-    return "mode: '" + mode + "' is unknown (expected crop or pad)";
+  for (const std::string& problem : {deviceProblem(device), dtypeProblem(dtype, device),
+                                     preprocessModeProblem(mode), threadsProblem(threads)}) {
+    if (!problem.empty()) return problem;
   }
   return {};
+}
+
+void RunnerConfig::useWholeProcess() {
+  if (threads == 0) threads = hardwareThreads();
+  tune_allocator = true;
 }
 
 std::vector<NamedTensor> RunnerOutput::named() const {
@@ -84,6 +81,7 @@ struct Runner::Impl {
   at::Device device{at::kCPU};
   Vggt model{nullptr};
   std::string load_summary;
+  CancelToken cancel;  // the model holds its address: Impl never moves
 };
 
 Runner::Runner(const RunnerConfig& config) : impl_(std::make_unique<Impl>()) {
@@ -92,11 +90,8 @@ Runner::Runner(const RunnerConfig& config) : impl_(std::make_unique<Impl>()) {
   }
   Impl& impl = *impl_;
   impl.config = config;
-  // LibTorch may start with a single thread here: always say how many we want.
-  const int threads = config.threads > 0
-                          ? config.threads
-                          : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  configureCpuRuntime(threads);  // LibTorch + OpenBLAS threads, glibc keeps big blocks
+  // Process-wide, so only when asked (cpu_runtime.h): a nodelet manager keeps its settings.
+  configureCpuRuntime(config.threads, config.tune_allocator);
 
   if (config.device != "cpu") {
     if (!torch::cuda::is_available()) {
@@ -130,9 +125,13 @@ Runner::Runner(const RunnerConfig& config) : impl_(std::make_unique<Impl>()) {
       config.key_mapping.empty() ? KeyMapping{} : KeyMapping::fromJsonFile(config.key_mapping);
   impl.load_summary = loadWeights(*impl.model, file, mapping).summary();
   impl.model->setBackboneDtype(dtype);
+  impl.model->setCancelToken(&impl.cancel);
   CARVE_LOG(kInfo) << "engine " << engineName() << " on " << impl.device.str() << " ("
-                   << config.dtype << ", " << threads << " threads): " << impl.load_summary
-                   << " from " << config.weights << " in " << msSince(start) << " ms";
+                   << config.dtype << ", " << threads() << " threads"
+                   << (config.threads > 0 ? "" : " as the process had them")
+                   << (config.tune_allocator ? ", tuned allocator" : "")
+                   << "): " << impl.load_summary << " from " << config.weights << " in "
+                   << msSince(start) << " ms";
 }
 
 Runner::Runner(Runner&&) noexcept = default;
@@ -143,6 +142,9 @@ const RunnerConfig& Runner::config() const { return impl_->config; }
 std::string Runner::engineName() const { return impl_->model_config.architecture; }
 std::string Runner::loadSummary() const { return impl_->load_summary; }
 int Runner::threads() const { return at::get_num_threads(); }
+void Runner::cancel() { impl_->cancel.cancel(); }
+void Runner::clearCancel() { impl_->cancel.clear(); }
+CancelToken& Runner::cancelToken() { return impl_->cancel; }
 
 RunnerOutput Runner::runTensors(const at::Tensor& images) {
   const int patch = impl_->model_config.patch_size;
@@ -151,6 +153,7 @@ RunnerOutput Runner::runTensors(const at::Tensor& images) {
     throw Error("runner input: expected images [S,3,H,W] with S >= 1 and H, W multiples of " +
                 std::to_string(patch) + ", got " + std::string(c10::str(images.sizes())));
   }
+  impl_->cancel.check("forward");
   c10::InferenceMode guard;
   const auto start = std::chrono::steady_clock::now();
   RunnerOutput out;

@@ -73,6 +73,7 @@ BlockImpl::BlockImpl(const BlockOptions& o) {
 torch::Tensor BlockImpl::forward(const torch::Tensor& x, const Rope2d& rope) {
   torch::Tensor a = attn->forward(norm1->forward(x), rope);
   torch::Tensor h = ls1_gamma.defined() ? torch::addcmul(x, a, ls1_gamma) : x + a;
+  checkCancel(cancel_, "block MLP");
   torch::Tensor m = mlp->forward(norm2->forward(h));
   return ls2_gamma.defined() ? h.addcmul_(m, ls2_gamma) : h.add_(m);
 }

@@ -3,6 +3,7 @@
 #include <c10/core/InferenceMode.h>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/engine/engine_settings.h"
 
 namespace carve::engine {
 
@@ -13,6 +14,13 @@ VggtImpl::VggtImpl(const ModelConfig& config) : config_(config) {
   camera_head = register_module("camera_head", CameraHead(config.camera_head));
   point_head = register_module("point_head", DptHead(config.point_head, dim_in, config.patch_size));
   depth_head = register_module("depth_head", DptHead(config.depth_head, dim_in, config.patch_size));
+}
+
+void VggtImpl::setCancelToken(const CancelToken* token) {
+  aggregator->setCancelToken(token);
+  camera_head->setCancelToken(token);
+  depth_head->setCancelToken(token);
+  point_head->setCancelToken(token);
 }
 
 void VggtImpl::setBackboneDtype(torch::ScalarType dtype) {
@@ -53,10 +61,15 @@ VggtOutput VggtImpl::forward(const torch::Tensor& images, const torch::Tensor& i
 }
 
 torch::ScalarType parseBackboneDtype(const std::string& name) {
-  if (name == "fp32") return torch::kFloat;
-  if (name == "bf16") return torch::kBFloat16;
-  if (name == "fp16") return torch::kHalf;
-  throw Error("unknown dtype '" + name + "' (fp32|bf16|fp16)");
+  switch (enumFromName(dtypeNames(), name, "dtype")) {
+    case Dtype::kBf16:
+      return torch::kBFloat16;
+    case Dtype::kFp16:
+      return torch::kHalf;
+    case Dtype::kFp32:
+      break;
+  }
+  return torch::kFloat;
 }
 
 }  // namespace carve::engine

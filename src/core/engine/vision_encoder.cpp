@@ -85,6 +85,11 @@ torch::Tensor VisionEncoderImpl::interpolatePosEmbed(int64_t grid_h, int64_t gri
   return torch::cat({table.narrow(1, 0, 1), resized}, 1);
 }
 
+void VisionEncoderImpl::setCancelToken(const CancelToken* token) {
+  cancel_ = token;
+  for (auto& block : blocks) block->setCancelToken(token);
+}
+
 torch::Tensor VisionEncoderImpl::forward(const torch::Tensor& images) {
   const int64_t batch = images.size(0);
   const int64_t grid_h = images.size(2) / patch_size_, grid_w = images.size(3) / patch_size_;
@@ -96,7 +101,10 @@ torch::Tensor VisionEncoderImpl::forward(const torch::Tensor& images) {
         {x.narrow(1, 0, 1), register_tokens.expand({batch, -1, -1}), x.narrow(1, 1, x.size(1) - 1)},
         1);
   }
-  for (auto& block : blocks) x = block->forward(x);
+  for (std::size_t i = 0; i < blocks.size(); ++i) {
+    checkCancel(cancel_, "encoder block", static_cast<int>(i));
+    x = blocks[i]->forward(x);
+  }
   x = norm->forward(x);
   const int64_t skip = 1 + config_.num_register_tokens;
   return x.narrow(1, skip, x.size(1) - skip);  // [B,P,C]

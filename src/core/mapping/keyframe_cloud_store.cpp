@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
+#include <limits>
 #include <sstream>
 
 #include "carve_ros/core/common/error.h"
@@ -30,6 +32,8 @@ std::string KeyframeCloudStore::Config::validate() const {
     error << "voxel_size_m = " << voxel_size_m << ", expected >= 0";
   else if (!(min_step_m > 0.0))
     error << "min_step_m = " << min_step_m << ", expected > 0";
+  else if (max_thin_levels < 0 || max_thin_levels > 16)
+    error << "max_thin_levels = " << max_thin_levels << ", expected 0..16";
   return error.str();
 }
 
@@ -118,47 +122,154 @@ std::shared_ptr<const CompressedCloud> KeyframeCloudStore::compress(
 }
 
 const KeyframeCloudStore::Entry& KeyframeCloudStore::add(KeyframeId id, const PointCloud& cloud_C,
-                                                         const Eigen::Isometry3d& T_W_C) {
+                                                         const Eigen::Isometry3d& T_W_C,
+                                                         std::vector<KeyframeId>* dropped) {
   if (contains(id)) {
     throw Error("KeyframeCloudStore: keyframe " + std::to_string(id) +
                 " is already stored (move it with updatePoses)");
   }
-  return addCompressed(id, compress(cloud_C, T_W_C), T_W_C);
+  return addCompressed(id, compress(cloud_C, T_W_C), T_W_C, dropped);
 }
 
 const KeyframeCloudStore::Entry& KeyframeCloudStore::addCompressed(
-    KeyframeId id, std::shared_ptr<const CompressedCloud> cloud_C, const Eigen::Isometry3d& T_W_C) {
+    KeyframeId id, std::shared_ptr<const CompressedCloud> cloud_C, const Eigen::Isometry3d& T_W_C,
+    std::vector<KeyframeId>* dropped) {
   if (contains(id)) {
     throw Error("KeyframeCloudStore: keyframe " + std::to_string(id) +
                 " is already stored (move it with updatePoses)");
   }
   if (!cloud_C) throw Error("KeyframeCloudStore: keyframe " + std::to_string(id) + " has no cloud");
-  Entry entry{id, T_W_C, std::move(cloud_C)};
+  Entry entry{id, T_W_C, std::move(cloud_C), 0};
   total_points_ += entry.cloud_C->size();
+  entry_bytes_ += entryBytes(entry);
   order_.push_back(id);
-  auto it = entries_.emplace(id, std::move(entry)).first;
+  entries_.emplace(id, std::move(entry));
   if (config_.max_total_points > 0) {
-    while (total_points_ > config_.max_total_points && total_points_ > entries_.size()) thinAll();
+    while (total_points_ > config_.max_total_points && total_points_ > entries_.size()) {
+      thin(std::numeric_limits<int>::max());
+      CARVE_LOG(kWarn) << "KeyframeCloudStore: over max_total_points = " << config_.max_total_points
+                       << ", thinned every stored cloud by half (now " << total_points_
+                       << " points)";
+    }
   }
-  return it->second;
+  if (config_.max_bytes > 0) enforceByteBudget(id, dropped);
+  return entries_.at(id);
 }
 
-void KeyframeCloudStore::thinAll() {
-  total_points_ = 0;
+std::size_t KeyframeCloudStore::entryBytes(const Entry& entry) {
+  // The map node (tree links + colour) and the shared_ptr control block beside the entry.
+  constexpr std::size_t kNodeOverheadBytes = 48;
+  return sizeof(Entry) + kNodeOverheadBytes + entry.cloud_C->memoryBytes();
+}
+
+void KeyframeCloudStore::thin(int max_level) {
   for (auto& [id, entry] : entries_) {
-    auto thin = std::make_shared<CompressedCloud>();
-    thin->step_m = entry.cloud_C->step_m;
+    if (entry.thin_level >= max_level) continue;
     const auto& src = *entry.cloud_C;
+    auto thin = std::make_shared<CompressedCloud>();
+    thin->step_m = src.step_m;
+    thin->xyz.reserve((src.size() + 1) / 2);
+    if (!src.colors.empty()) thin->colors.reserve((src.size() + 1) / 2);
     for (std::size_t i = 0; i < src.size(); i += 2) {
       thin->xyz.push_back(src.xyz[i]);
       if (!src.colors.empty()) thin->colors.push_back(src.colors[i]);
     }
+    total_points_ -= src.size();
+    entry_bytes_ -= entryBytes(entry);
     total_points_ += thin->size();
     entry.cloud_C = std::move(thin);
+    entry_bytes_ += entryBytes(entry);
+    if (entry.thin_level < std::numeric_limits<int>::max()) ++entry.thin_level;
   }
   ++thinnings_;
-  CARVE_LOG(kWarn) << "KeyframeCloudStore: over max_total_points = " << config_.max_total_points
-                   << ", thinned every stored cloud by half (now " << total_points_ << " points)";
+}
+
+void KeyframeCloudStore::enforceByteBudget(KeyframeId newest, std::vector<KeyframeId>* dropped) {
+  const std::uint64_t dropped_before = dropped_;
+  const std::size_t thinnings_before = thinnings_;
+  while (memoryBytes() > config_.max_bytes) {
+    const bool thinnable = std::any_of(entries_.begin(), entries_.end(), [&](const auto& item) {
+      return item.second.thin_level < config_.max_thin_levels && item.second.cloud_C->size() > 1;
+    });
+    if (thinnable) {
+      thin(config_.max_thin_levels);
+    } else if (entries_.size() > 1 && order_.front() != newest) {
+      dropOldest(dropped);
+    } else {
+      break;  // only the entry just added is left: it is kept
+    }
+  }
+  // Thinning is routine once the budget is reached (every new cloud is halved to the floor):
+  // log the first time only, and every drop batch at debug level.
+  if (thinnings_ > thinnings_before && thinnings_before == 0) {
+    CARVE_LOG(kInfo) << "KeyframeCloudStore: reached max_bytes = " << config_.max_bytes
+                     << ", halving clouds (at most " << config_.max_thin_levels
+                     << " times each), then dropping the oldest keyframes";
+  }
+  if (dropped_ > dropped_before) {
+    CARVE_LOG(kDebug) << "KeyframeCloudStore: dropped " << dropped_ - dropped_before
+                      << " oldest keyframes for max_bytes = " << config_.max_bytes << " ("
+                      << dropped_ << " in all)";
+  }
+}
+
+void KeyframeCloudStore::dropOldest(std::vector<KeyframeId>* dropped) {
+  const KeyframeId id = order_.front();
+  order_.pop_front();
+  const auto it = entries_.find(id);
+  total_points_ -= it->second.cloud_C->size();
+  entry_bytes_ -= entryBytes(it->second);
+  entries_.erase(it);
+  ++dropped_;
+  noteDropped(id);
+  if (dropped) dropped->push_back(id);
+}
+
+void KeyframeCloudStore::noteDropped(KeyframeId id) {
+  // Ranges [first, last] of dropped ids with no stored id inside; merged with a neighbour
+  // when no stored id lies between them (for increasing ids: one range).
+  const auto nothingStoredBetween = [this](KeyframeId a, KeyframeId b) {  // open (a, b)
+    const auto it = entries_.upper_bound(a);
+    return it == entries_.end() || it->first >= b;
+  };
+  auto next = dropped_ranges_.upper_bound(id);
+  if (next != dropped_ranges_.begin()) {
+    auto prev = std::prev(next);
+    if (prev->second >= id) return;  // already inside
+    if (nothingStoredBetween(prev->second, id)) {
+      prev->second = id;
+      if (next != dropped_ranges_.end() && nothingStoredBetween(id, next->first)) {
+        prev->second = next->second;
+        dropped_ranges_.erase(next);
+      }
+      return;
+    }
+  }
+  if (next != dropped_ranges_.end() && nothingStoredBetween(id, next->first)) {
+    const KeyframeId last = next->second;
+    dropped_ranges_.erase(next);
+    dropped_ranges_.emplace(id, last);
+    return;
+  }
+  dropped_ranges_.emplace(id, id);
+}
+
+bool KeyframeCloudStore::wasDropped(KeyframeId id) const {
+  if (contains(id)) return false;
+  auto next = dropped_ranges_.upper_bound(id);
+  if (next == dropped_ranges_.begin()) return false;
+  return std::prev(next)->second >= id;
+}
+
+KeyframeStoreStats KeyframeCloudStore::stats() const {
+  KeyframeStoreStats s;
+  s.entries = entries_.size();
+  s.points = total_points_;
+  s.bytes = memoryBytes();
+  s.max_bytes = config_.max_bytes;
+  s.dropped = dropped_;
+  s.thinnings = thinnings_;
+  return s;
 }
 
 void KeyframeCloudStore::setPose(KeyframeId id, const Eigen::Isometry3d& T_W_C) {
@@ -178,7 +289,9 @@ const KeyframeCloudStore::Entry& KeyframeCloudStore::get(KeyframeId id) const {
 void KeyframeCloudStore::clear() {
   entries_.clear();
   order_.clear();
+  dropped_ranges_.clear();
   total_points_ = 0;
+  entry_bytes_ = 0;
 }
 
 std::vector<KeyframeCloudStore::Entry> KeyframeCloudStore::snapshot() const {
@@ -189,9 +302,8 @@ std::vector<KeyframeCloudStore::Entry> KeyframeCloudStore::snapshot() const {
 }
 
 std::size_t KeyframeCloudStore::memoryBytes() const {
-  std::size_t bytes = order_.capacity() * sizeof(KeyframeId);
-  for (const auto& [id, entry] : entries_) bytes += sizeof(Entry) + entry.cloud_C->memoryBytes();
-  return bytes;
+  return entry_bytes_ + order_.size() * sizeof(KeyframeId) +
+         dropped_ranges_.size() * (2 * sizeof(KeyframeId) + 48);
 }
 
 }  // namespace carve::mapping

@@ -1,5 +1,6 @@
 #include "carve_ros/core/mapping/octomap_mapper.h"
 
+#include <algorithm>
 #include <chrono>
 
 #include "carve_ros/core/common/error.h"
@@ -72,25 +73,47 @@ IntegrationStats OctomapMapper::insertKeyframe(KeyframeId id, const PointCloud& 
     throw Error("insertKeyframe: keyframe " + std::to_string(id) +
                 " is already in the map (move it with updatePoses)");
   }
-  store_.addCompressed(id, compressed, T_W_C);
+  std::vector<KeyframeId> dropped;
+  store_.addCompressed(id, compressed, T_W_C, &dropped);
   Op op;
   op.id = id;
   history_.push_back(op);
+  if (!dropped.empty()) trimHistory();
   return live_->integrate(scan.points_W, scan.sensor_origin_W);
 }
 
-void OctomapMapper::updatePoses(const std::map<KeyframeId, Eigen::Isometry3d>& T_W_C_by_id) {
+void OctomapMapper::trimHistory() {
+  // The store drops in insertion order, which is the history's order of keyframes: the
+  // dropped ones are always its leading keyframe steps. A clear before them only cleared what
+  // they (or earlier dropped ones) integrated, which a rebuild no longer has.
+  while (!history_.empty() &&
+         (history_.front().is_clear || !store_.contains(history_.front().id))) {
+    history_.pop_front();
+    ++history_base_;
+  }
+}
+
+std::size_t OctomapMapper::updatePoses(const std::map<KeyframeId, Eigen::Isometry3d>& T_W_C_by_id) {
+  std::size_t ignored = 0;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     for (const auto& [id, pose] : T_W_C_by_id) {
-      if (!store_.contains(id)) {
-        throw Error("updatePoses: keyframe " + std::to_string(id) + " is not in the map");
+      if (store_.contains(id)) continue;
+      if (store_.wasDropped(id)) {
+        ++ignored;
+        continue;
       }
+      throw Error("updatePoses: keyframe " + std::to_string(id) + " is not in the map");
     }
-    for (const auto& [id, pose] : T_W_C_by_id) store_.setPose(id, pose);
+    for (const auto& [id, pose] : T_W_C_by_id) {
+      if (store_.contains(id)) store_.setPose(id, pose);
+    }
+    ignored_pose_updates_ += ignored;
+    if (ignored > 0 && ignored == T_W_C_by_id.size()) return ignored;  // nothing stored moved
     rebuild_requested_ = true;
   }
   cv_.notify_all();
+  return ignored;
 }
 
 void OctomapMapper::requestRebuild() {
@@ -121,9 +144,9 @@ double OctomapMapper::lastRebuildSeconds() const {
   return last_rebuild_s_;
 }
 
-bool OctomapMapper::replay(std::size_t begin, std::size_t end, std::uint64_t generation,
+bool OctomapMapper::replay(std::uint64_t begin, std::uint64_t end, std::uint64_t generation,
                            OctomapIntegrator* target) {
-  std::size_t i = begin;
+  std::uint64_t i = begin;
   while (i < end) {
     // Gather up to one batch of consecutive keyframes (or one clear) under the lock.
     std::vector<KeyframeCloudStore::Entry> entries;
@@ -132,13 +155,18 @@ bool OctomapMapper::replay(std::size_t begin, std::size_t end, std::uint64_t gen
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (stop_ || generation_ != generation) return false;
-      if (history_[i].is_clear) {
-        clear = history_[i];
+      i = std::max(i, history_base_);  // steps of dropped keyframes are gone
+      if (i >= end) break;
+      const auto at = [&](std::uint64_t step) -> const Op& {
+        return history_[static_cast<std::size_t>(step - history_base_)];
+      };
+      if (at(i).is_clear) {
+        clear = at(i);
         is_clear = true;
         ++i;
       } else {
-        while (i < end && !history_[i].is_clear && entries.size() < config_.rebuild_batch_scans) {
-          entries.push_back(store_.get(history_[i].id));
+        while (i < end && !at(i).is_clear && entries.size() < config_.rebuild_batch_scans) {
+          entries.push_back(store_.get(at(i).id));
           ++i;
         }
       }
@@ -163,8 +191,9 @@ void OctomapMapper::rebuildLoop() {
     rebuild_requested_ = false;
     rebuilding_ = true;
     const std::uint64_t generation = generation_;
-    std::size_t done = 0;
-    std::size_t end = history_.size();
+    std::uint64_t done = history_base_;
+    std::uint64_t end = historyEnd();
+    const std::function<void()> hook = rebuild_hook_;
     lock.unlock();
 
     const auto start = std::chrono::steady_clock::now();
@@ -173,16 +202,19 @@ void OctomapMapper::rebuildLoop() {
     try {
       // Replay the history; then whatever was added meanwhile, until nothing is left, which is
       // checked under the lock that also swaps the trees.
+      bool first_pass = true;
       while (ok) {
         ok = replay(done, end, generation, fresh.get());
         done = end;
+        if (first_pass && ok && hook) hook();
+        first_pass = false;
         lock.lock();
         if (!ok || stop_ || generation_ != generation) {
           ok = false;
           break;
         }
-        if (history_.size() == done) break;  // keep the lock for the swap
-        end = history_.size();
+        if (historyEnd() == done) break;  // keep the lock for the swap
+        end = historyEnd();
         lock.unlock();
       }
     } catch (const std::exception& e) {
@@ -209,6 +241,7 @@ void OctomapMapper::rebuildLoop() {
 void OctomapMapper::reset() {
   std::lock_guard<std::mutex> lock(mutex_);
   ++generation_;
+  history_base_ = historyEnd();
   history_.clear();
   store_.clear();
   live_->reset();
@@ -253,6 +286,20 @@ std::size_t OctomapMapper::storedPoints() const {
 std::size_t OctomapMapper::storeMemoryBytes() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return store_.memoryBytes();
+}
+
+OctomapMapper::StoreStats OctomapMapper::storeStats() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  StoreStats s;
+  s.store = store_.stats();
+  s.history_ops = history_.size();
+  s.ignored_pose_updates = ignored_pose_updates_;
+  return s;
+}
+
+void OctomapMapper::setRebuildHookForTest(std::function<void()> hook) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  rebuild_hook_ = std::move(hook);
 }
 
 MapChanges OctomapMapper::takeChanges() {

@@ -185,8 +185,16 @@ GroundTruthEngine::GroundTruthEngine(const Config& config) : config_(config) {
   }
 }
 
+void GroundTruthEngine::checkCancel(const char* stage, std::size_t frame) const {
+  if (cancelled_.load()) {
+    throw Cancelled("groundtruth engine: window cancelled before " + std::string(stage) +
+                    " of frame " + std::to_string(frame));
+  }
+}
+
 engine::WindowPrediction GroundTruthEngine::predict(const std::vector<Frame>& frames) {
   const auto start = std::chrono::steady_clock::now();
+  checkCancel("depth resampling", 0);
   if (frames.empty()) throw Error("groundtruth engine: empty window");
   for (const auto& f : frames) {
     const auto& gt = f.ground_truth;
@@ -234,6 +242,7 @@ engine::WindowPrediction GroundTruthEngine::predict(const std::vector<Frame>& fr
   std::vector<float> valid_depths;
   const int patch = config_.patch_size_px;
   for (std::size_t i = 0; i < n; ++i) {
+    checkCancel("depth resampling", i);
     const auto& gt = frames[i].ground_truth;
     Work& w = work[i];
     w.info = cropInfo(frames[i].rgb.cols, frames[i].rgb.rows, config_.target_width_px, patch);
@@ -346,6 +355,7 @@ engine::WindowPrediction GroundTruthEngine::predict(const std::vector<Frame>& fr
   prediction.engine_name = "groundtruth";
   prediction.frames.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
+    checkCancel("unprojection", i);
     Work& w = work[i];
     engine::FramePrediction& out = prediction.frames[i];
     out.preprocess = w.info;

@@ -1,12 +1,14 @@
 #include "carve_ros/core/stream/keyframe_selector.h"
 
 #include <cmath>
+#include <cstdint>
 #include <sstream>
 
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/common/image_limits.h"
 
 namespace carve::stream {
 
@@ -43,6 +45,12 @@ cv::Mat KeyframeSelector::toAnalysisGrey(const cv::Mat& rgb) const {
     why << "KeyframeSelector: expected a CV_8UC3 (RGB) or CV_8UC1 image, got type " << rgb.type()
         << " of " << rgb.cols << "x" << rgb.rows;
     throw Error(why.str());
+  }
+  // The analysis image keeps the aspect ratio: a 1x20000 frame would be 256 x 5.1 M (review B9).
+  if (static_cast<std::int64_t>(rgb.rows) > std::int64_t{kMaxImageAspectRatio} * rgb.cols) {
+    throw Error("KeyframeSelector: image " + std::to_string(rgb.cols) + "x" +
+                std::to_string(rgb.rows) + " is taller than " +
+                std::to_string(kMaxImageAspectRatio) + ":1");
   }
   cv::Mat grey;
   if (rgb.channels() == 3) {

@@ -28,4 +28,8 @@ engine::WindowPrediction NetworkWindowEngine::predict(const std::vector<Frame>& 
 
 std::string NetworkWindowEngine::name() const { return runner_.engineName(); }
 
+void NetworkWindowEngine::cancel() { runner_.cancel(); }
+
+void NetworkWindowEngine::clearCancel() { runner_.clearCancel(); }
+
 }  // namespace carve::stream

@@ -1,6 +1,7 @@
 #include "carve_ros/core/stream/pipeline.h"
 
 #include <algorithm>
+#include <cassert>
 #include <chrono>
 #include <exception>
 #include <set>
@@ -74,6 +75,10 @@ std::string PipelineConfig::validate() const {
   add("alignment", alignment.validate());
   add("output", output.validate());
   add("scale", scale.validate());
+  if (max_rejected_windows < 0) {
+    out += "max_rejected_windows must be >= 0 (0 = never restart), got " +
+           std::to_string(max_rejected_windows) + "; ";
+  }
   return out;
 }
 
@@ -94,7 +99,8 @@ Pipeline::Pipeline(const Config& config, WindowEngine& engine)
       scheduler_(config_.windows),
       aligner_(config_.alignment),
       builder_(config_.output),
-      scale_(config_.scale) {}
+      scale_(config_.scale),
+      trajectory_(config_.max_trajectory_length) {}
 
 bool Pipeline::enqueue(Frame frame) {
   {
@@ -110,9 +116,11 @@ bool Pipeline::enqueue(Frame frame) {
   return true;
 }
 
-std::vector<WindowResult> Pipeline::process() {
+std::vector<WindowResult> Pipeline::process(std::size_t max_windows) {
   std::vector<WindowResult> results;
-  while (auto frame = buffer_.pop()) {
+  while (results.size() < max_windows) {
+    auto frame = buffer_.pop();
+    if (!frame) break;
     if (auto window = scheduler_.push(std::move(*frame))) {
       results.push_back(runWindow(*window));
     }
@@ -156,7 +164,13 @@ void Pipeline::reset() {
   anchors_.clear();
   held_.clear();
   previous_scale_.reset();
+  newest_T_W_C_.reset();
   chain_started_ = false;
+  segment_started_ = false;
+  segment_reason_ = "reset";
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  ++stats_.segment;
+  stats_.consecutive_rejected = 0;
 }
 
 PipelineStats Pipeline::stats() const {
@@ -176,47 +190,53 @@ WindowResult Pipeline::runWindow(const Window& window) {
   {
     std::lock_guard<std::mutex> lock(stats_mutex_);
     ++stats_.windows;
+    result.segment = stats_.segment;
   }
-  const auto reject = [&](const std::string& reason) {
-    result.rejected = true;
-    result.reason = reason;
-    result.scale = scale_.estimate();
-    {
-      std::lock_guard<std::mutex> lock(stats_mutex_);
-      ++stats_.windows_rejected;
-    }
-    scheduler_.rollback(window);
-    CARVE_LOG(kWarn) << "window " << window.id << " rejected: " << reason;
-  };
 
   engine::WindowPrediction prediction;
   try {
     prediction = engine_.predict(window.frames);
+  } catch (const Cancelled&) {
+    // Abandoned on purpose (a reset or shutdown): no rejection, no recovery count; the window's
+    // new frames are given up, the chain stays as it was.
+    scheduler_.rollback(window);
+    throw;
   } catch (const std::exception& e) {
-    reject(std::string("engine failed: ") + e.what());
+    reject(window, std::string("engine failed: ") + e.what(), &result);
     return result;
   }
   result.inference_ms = prediction.inference_ms;
   if (!prediction.engine_name.empty()) result.engine_name = prediction.engine_name;
   if (const std::string err = checkPrediction(prediction, window); !err.empty()) {
-    reject("invalid prediction: " + err);
+    reject(window, "invalid prediction: " + err, &result);
     return result;
   }
 
-  // Tie the window to the global frame.
+  // Tie the window to the global frame: the first window defines it, a restarted chain is
+  // placed at the old chain's newest pose, the others are aligned through their shared frames.
   const auto t_align = std::chrono::steady_clock::now();
   geometry::Sim3 S_W_L;
-  const bool first = !chain_started_ || window.num_shared == 0;
-  if (first) {
-    result.first_in_chain = true;
+  const bool first = !chain_started_;
+  if (first || window.num_shared == 0) {
+    result.first_in_chain = first;
     result.alignment.ok = true;
     result.alignment.method = config_.alignment.method;
+    if (!first) S_W_L = placeRestartedChain(prediction);
   } else {
     std::vector<AnchorFrame> anchors;
     std::vector<engine::FramePrediction> shared;
     for (int i = 0; i < window.num_shared; ++i) {
+      // The scheduler shares the frames of the last accepted window (rollback keeps them,
+      // restart drops them), and exactly those are the anchors.
       const auto it = anchors_.find(window.keyframe_ids[i]);
-      if (it == anchors_.end()) continue;  // cannot happen after rollback; be safe
+      assert(it != anchors_.end() && "a shared frame is not an anchor");
+      if (it == anchors_.end()) {
+        reject(window,
+               "internal: shared keyframe " + std::to_string(window.keyframe_ids[i]) +
+                   " has no anchor",
+               &result);
+        return result;
+      }
       anchors.push_back(it->second);
       shared.push_back(prediction.frames[i]);
     }
@@ -227,14 +247,24 @@ WindowResult Pipeline::runWindow(const Window& window) {
     }
     result.alignment_ms = msSince(t_align);
     if (!result.alignment.ok) {
-      reject("alignment: " + result.alignment.reason);
+      reject(window, "alignment: " + result.alignment.reason, &result);
       return result;
     }
     S_W_L = result.alignment.S_W_L;
   }
   result.alignment_ms = msSince(t_align);
+  result.alignment.S_W_L = S_W_L;
   chain_started_ = true;
   previous_scale_ = S_W_L.scale;
+  if (!segment_started_) {
+    segment_started_ = true;
+    result.new_segment = true;
+    result.segment_reason = segment_reason_;
+  }
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    stats_.consecutive_rejected = 0;
+  }
 
   // Global poses; the window's frames become the anchors for the next window.
   const auto t_out = std::chrono::steady_clock::now();
@@ -272,6 +302,7 @@ WindowResult Pipeline::runWindow(const Window& window) {
     }
     candidates.push_back(std::move(c));
   }
+  newest_T_W_C_ = candidates.back().T_W_C;
 
   // Metric scale sees the window's new frames before its outputs are built.
   for (std::size_t i = first ? 0 : window.num_shared; i < candidates.size(); ++i) {
@@ -302,6 +333,53 @@ WindowResult Pipeline::runWindow(const Window& window) {
       [](const FrameOutput& a, const FrameOutput& b) { return a.keyframe_id < b.keyframe_id; });
   result.output_ms = msSince(t_out);
   return result;
+}
+
+void Pipeline::reject(const Window& window, const std::string& reason, WindowResult* result) {
+  result->rejected = true;
+  result->reason = reason;
+  result->scale = scale_.estimate();
+  std::uint64_t in_a_row = 0;
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++stats_.windows_rejected;
+    in_a_row = ++stats_.consecutive_rejected;
+  }
+  CARVE_LOG(kWarn) << "window " << window.id << " rejected: " << reason;
+  // Restart only while the next window would still share stale frames: after a restart (or
+  // before any window was accepted) it shares none, and a rollback already starts afresh.
+  const bool restart = config_.max_rejected_windows > 0 && window.num_shared > 0 &&
+                       in_a_row >= static_cast<std::uint64_t>(config_.max_rejected_windows);
+  if (!restart) {
+    scheduler_.rollback(window);
+    return;
+  }
+  scheduler_.restart(window);
+  anchors_.clear();
+  segment_started_ = false;
+  segment_reason_ = "recovery after " + std::to_string(in_a_row) + " rejected windows: " + reason;
+  int segment = 0;
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++stats_.recoveries;
+    segment = ++stats_.segment;
+  }
+  CARVE_LOG(kWarn) << "window " << window.id << ": " << in_a_row
+                   << " windows rejected in a row; restarting the chain from the newest "
+                   << "keyframes as segment " << segment
+                   << " (placed at the last pose, same map frame)";
+}
+
+geometry::Sim3 Pipeline::placeRestartedChain(const engine::WindowPrediction& prediction) const {
+  assert(newest_T_W_C_.has_value());
+  const Eigen::Isometry3d T_L_C0 =
+      geometry::poseFromCameraFromWorld(prediction.frames.front().T_C_W);
+  const Eigen::Isometry3d T_W_C = newest_T_W_C_.value_or(Eigen::Isometry3d::Identity());
+  geometry::Sim3 S_W_L;
+  S_W_L.scale = previous_scale_.value_or(1.0);
+  S_W_L.R = T_W_C.linear() * T_L_C0.linear().transpose();
+  S_W_L.t = T_W_C.translation() - S_W_L.scale * (S_W_L.R * T_L_C0.translation());
+  return S_W_L;
 }
 
 void Pipeline::releaseHeld(bool all, WindowResult* result) {

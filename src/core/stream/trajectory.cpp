@@ -6,7 +6,14 @@
 
 namespace carve::stream {
 
-void Trajectory::set(const TrajectoryEntry& entry) { entries_[entry.keyframe_id] = entry; }
+void Trajectory::set(const TrajectoryEntry& entry) {
+  entries_[entry.keyframe_id] = entry;
+  if (max_length_ == 0) return;
+  while (entries_.size() > max_length_) {
+    entries_.erase(entries_.begin());
+    ++dropped_;
+  }
+}
 
 std::optional<TrajectoryEntry> Trajectory::find(std::int64_t keyframe_id) const {
   const auto it = entries_.find(keyframe_id);

@@ -1,5 +1,6 @@
 #include "carve_ros/core/stream/window_scheduler.h"
 
+#include <algorithm>
 #include <sstream>
 
 #include "carve_ros/core/common/error.h"
@@ -58,6 +59,17 @@ void WindowScheduler::rollback(const Window& window) {
   const std::size_t n = static_cast<std::size_t>(window.num_shared);
   shared_.assign(window.frames.begin(), window.frames.begin() + n);
   shared_ids_.assign(window.keyframe_ids.begin(), window.keyframe_ids.begin() + n);
+}
+
+void WindowScheduler::restart(const Window& window) {
+  shared_.clear();
+  shared_ids_.clear();
+  const std::size_t total = window.frames.size();
+  const std::size_t shared = std::min(total, static_cast<std::size_t>(window.num_shared));
+  const std::size_t keep = std::min(total - shared, static_cast<std::size_t>(config_.overlap));
+  pending_.insert(pending_.begin(), window.frames.end() - keep, window.frames.end());
+  pending_ids_.insert(pending_ids_.begin(), window.keyframe_ids.end() - keep,
+                      window.keyframe_ids.end());
 }
 
 void WindowScheduler::reset() {

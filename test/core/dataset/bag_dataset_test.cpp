@@ -2,10 +2,12 @@
 
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <map>
 
 #include <gtest/gtest.h>
 
+#include "bag_writer.h"
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/dataset/dataset.h"
 #include "dataset_test_util.h"
@@ -14,55 +16,7 @@
 namespace carve::dataset {
 namespace {
 
-// A tiny ROS bag v2.0 writer (uncompressed chunk), enough to exercise the reader on data the
-// test controls: bag header, one chunk holding connection and message records, then the
-// connection records again at the end (as rosbag writes its index).
-class BagWriter {
- public:
-  using Bytes = std::string;
-  static Bytes u32(std::uint32_t v) { return Bytes(reinterpret_cast<const char*>(&v), 4); }
-  static Bytes u8(std::uint8_t v) { return Bytes(1, static_cast<char>(v)); }
-  static Bytes f64(double v) { return Bytes(reinterpret_cast<const char*>(&v), 8); }
-  static Bytes str(const std::string& s) { return u32(s.size()) + s; }
-  static Bytes header(std::int64_t stamp_ns, const std::string& frame) {
-    return u32(0) + u32(stamp_ns / 1000000000) + u32(stamp_ns % 1000000000) + str(frame);
-  }
-  static Bytes field(const std::string& name, const Bytes& value) {
-    return u32(name.size() + 1 + value.size()) + name + "=" + value;
-  }
-  static Bytes record(const Bytes& fields, const Bytes& data) {
-    return u32(fields.size()) + fields + u32(data.size()) + data;
-  }
-
-  void addConnection(std::uint32_t id, const std::string& topic, const std::string& type) {
-    connections_[id] = {topic, type};
-    chunk_ += connectionRecord(id);
-  }
-  void addMessage(std::uint32_t id, std::int64_t t_ns, const Bytes& data) {
-    const Bytes time = u32(t_ns / 1000000000) + u32(t_ns % 1000000000);
-    chunk_ += record(field("op", u8(0x02)) + field("conn", u32(id)) + field("time", time), data);
-  }
-  void write(const std::filesystem::path& file) const {
-    std::ofstream out(file, std::ios::binary);
-    out << "#ROSBAG V2.0\n";
-    Bytes bag_header = field("op", u8(0x03)) + field("index_pos", Bytes(8, '\0')) +
-                       field("conn_count", u32(connections_.size())) + field("chunk_count", u32(1));
-    out << record(bag_header, Bytes(4096 - bag_header.size() - 8 - 13, ' '));
-    out << record(
-        field("op", u8(0x05)) + field("compression", "none") + field("size", u32(chunk_.size())),
-        chunk_);
-    for (const auto& [id, c] : connections_) out << connectionRecord(id);
-  }
-
- private:
-  Bytes connectionRecord(std::uint32_t id) const {
-    const auto& [topic, type] = connections_.at(id);
-    return record(field("op", u8(0x07)) + field("conn", u32(id)) + field("topic", topic),
-                  field("topic", topic) + field("type", type) + field("md5sum", "0"));
-  }
-  std::map<std::uint32_t, std::pair<std::string, std::string>> connections_;
-  Bytes chunk_;
-};
+using test::BagWriter;
 
 BagWriter::Bytes imageMessage(std::int64_t t, const std::string& encoding, int w, int h,
                               const BagWriter::Bytes& pixels) {
@@ -222,6 +176,60 @@ TEST(BagDataset, RealRedkitchenBagLz4MatchesBz2) {
     }
     throw;
   }
+}
+
+// The image faults of the ROS boundary (review B1-B3), as messages in a bag: a padded buffer is
+// read like the dense one, the others are errors naming the field when the frame is read.
+TEST(BagDataset, PaddedImagesWorkAndLyingImagesAreErrors) {
+  test::TempDir dir("bag_images");
+  BagWriter bag;
+  bag.addConnection(0, "/image", "sensor_msgs/Image");
+  const BagWriter::Bytes dense = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12};  // 2x2 rgb8
+  bag.addMessage(0, 1000, BagWriter::image(1000, "rgb8", 2, 2, 6, dense));
+  BagWriter::Bytes padded = dense.substr(0, 6) + "PP" + dense.substr(6, 6) + "PPtail";
+  bag.addMessage(0, 2000, BagWriter::image(2000, "rgb8", 2, 2, 8, padded));
+  bag.addMessage(0, 3000, BagWriter::image(3000, "rgba8", 1u << 30, 1, 0, ""));
+  bag.addMessage(0, 4000, BagWriter::image(4000, "rgb8", 2, 2, 6, dense.substr(0, 11)));
+  bag.addMessage(0, 5000, BagWriter::image(5000, "mono8", 2, 20000, 2, ""));
+  bag.write(dir.path() / "images.bag", "bz2");
+  const auto dataset = openDataset("bag:" + (dir.path() / "images.bag").string());
+  ASSERT_EQ(dataset->size(), 5u);
+  const Frame a = dataset->frame(0);
+  const Frame b = dataset->frame(1);
+  EXPECT_EQ(cv::norm(a.rgb, b.rgb, cv::NORM_INF), 0.0);
+  EXPECT_EQ(b.rgb.at<cv::Vec3b>(1, 1), cv::Vec3b(10, 11, 12));
+  auto errorOf = [&](std::size_t index) -> std::string {
+    try {
+      dataset->frame(index);
+    } catch (const Error& e) {
+      return e.what();
+    }
+    return "accepted";
+  };
+  EXPECT_NE(errorOf(2).find("/image: image 'rgba8' 1073741824x1: aspect ratio"), std::string::npos)
+      << errorOf(2);
+  EXPECT_NE(errorOf(3).find("/image: image 'rgb8' 2x2: data has 11 bytes < step*height 12"),
+            std::string::npos)
+      << errorOf(3);
+  EXPECT_NE(errorOf(4).find("image 'mono8' 2x20000: aspect ratio 10000:1"), std::string::npos)
+      << errorOf(4);
+}
+
+// A CameraInfo with unusable intrinsics (uncalibrated K = 0, or NaN) gives no camera instead of
+// a NaN one; the bag still opens.
+TEST(BagDataset, UnusableCameraInfoGivesNoCamera) {
+  test::TempDir dir("bag_info");
+  BagWriter bag;
+  bag.addConnection(0, "/cam/image", "sensor_msgs/Image");
+  bag.addConnection(1, "/cam/camera_info", "sensor_msgs/CameraInfo");
+  bag.addMessage(0, 1000, BagWriter::image(1000, "mono8", 1, 1, 1, "x"));
+  const double nan_cx[9] = {500, 0, std::numeric_limits<double>::quiet_NaN(), 0, 500, 0.5, 0, 0, 1};
+  bag.addMessage(1, 1000, BagWriter::cameraInfo(1000, 1, 1, nan_cx));
+  const double zero[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+  bag.addMessage(1, 1000, BagWriter::cameraInfo(1000, 1, 1, zero));
+  bag.write(dir.path() / "info.bag");
+  const auto dataset = openDataset("bag:" + (dir.path() / "info.bag").string());
+  EXPECT_FALSE(dataset->frame(0).ground_truth.camera.has_value());
 }
 
 }  // namespace

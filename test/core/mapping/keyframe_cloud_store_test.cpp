@@ -100,3 +100,131 @@ TEST(KeyframeCloudStore, PosesAndIdsAreChecked) {
 
 }  // namespace
 }  // namespace carve::mapping
+
+namespace carve::mapping {
+namespace {
+
+PointCloud lineCloud(int n, float z = 1.0f) {
+  PointCloud cloud;
+  for (int i = 0; i < n; ++i) cloud.points.emplace_back(0.01f * i, 0.0f, z);
+  return cloud;
+}
+
+TEST(KeyframeCloudStore, ByteBudgetThinsToTheFloorThenDropsTheOldest) {
+  KeyframeCloudStore::Config config;
+  config.voxel_size_m = 0.0;
+  config.max_thin_levels = 2;
+  // Room for ~10 clouds of 1000 points at 6 B, or ~40 at the 1/4 floor.
+  config.max_bytes = 60000;
+  KeyframeCloudStore store(config);
+  const PointCloud cloud = lineCloud(1000);
+  for (KeyframeId id = 0; id < 200; ++id) {
+    std::vector<KeyframeId> dropped;
+    store.add(id, cloud, Eigen::Isometry3d::Identity(), &dropped);
+    EXPECT_LE(store.memoryBytes(), config.max_bytes) << "after " << id;
+    EXPECT_TRUE(store.contains(id));  // the entry just added is never dropped
+    for (KeyframeId d : dropped) {
+      EXPECT_FALSE(store.contains(d));
+      EXPECT_TRUE(store.wasDropped(d));
+    }
+  }
+  EXPECT_GT(store.numDropped(), 0u);
+  EXPECT_EQ(store.numDropped() + store.size(), 200u);
+  // Oldest dropped first: what is left are the newest ids, at the floor (1/4 of a cloud) but
+  // for the newest, which is halved only as far as the budget needs.
+  const auto entries = store.snapshot();
+  ASSERT_FALSE(entries.empty());
+  std::size_t points = 0;
+  for (std::size_t i = 0; i < entries.size(); ++i) {
+    EXPECT_EQ(entries[i].id, static_cast<KeyframeId>(200 - entries.size() + i));
+    EXPECT_LE(entries[i].thin_level, 2);
+    if (i + 1 < entries.size()) {
+      EXPECT_EQ(entries[i].thin_level, 2) << i;
+    }
+    EXPECT_EQ(entries[i].cloud_C->size(), 1000u >> entries[i].thin_level);
+    points += entries[i].cloud_C->size();
+  }
+  EXPECT_GT(entries.size(), 20u);  // the floor keeps many more keyframes than 10
+  EXPECT_TRUE(store.wasDropped(0));
+  EXPECT_FALSE(store.wasDropped(199));  // stored
+  EXPECT_FALSE(store.wasDropped(500));  // never added
+  EXPECT_FALSE(store.wasDropped(-1));
+  const KeyframeStoreStats stats = store.stats();
+  EXPECT_EQ(stats.entries, store.size());
+  EXPECT_EQ(stats.points, store.totalPoints());
+  EXPECT_EQ(stats.points, points);
+  EXPECT_EQ(stats.bytes, store.memoryBytes());
+  EXPECT_EQ(stats.max_bytes, config.max_bytes);
+  EXPECT_EQ(stats.dropped, store.numDropped());
+  EXPECT_GE(stats.thinnings, 2u);
+  // Moving a dropped keyframe is an error at the store level (the mapper ignores it).
+  EXPECT_THROW(store.setPose(0, Eigen::Isometry3d::Identity()), Error);
+  store.clear();
+  EXPECT_EQ(store.memoryBytes(), 0u);
+  EXPECT_FALSE(store.wasDropped(0));
+}
+
+TEST(KeyframeCloudStore, FirstThinningDegradesEveryCloudEvenly) {
+  KeyframeCloudStore::Config config;
+  config.voxel_size_m = 0.0;
+  KeyframeCloudStore::Config probe = config;
+  KeyframeCloudStore unbounded(probe);
+  const PointCloud cloud = lineCloud(1000);
+  for (KeyframeId id = 0; id < 4; ++id) unbounded.add(id, cloud, Eigen::Isometry3d::Identity());
+  // A budget just under four full clouds: the fourth add halves all four, drops none.
+  config.max_bytes = unbounded.memoryBytes() - 1;
+  KeyframeCloudStore store(config);
+  for (KeyframeId id = 0; id < 4; ++id) store.add(id, cloud, Eigen::Isometry3d::Identity());
+  EXPECT_EQ(store.numDropped(), 0u);
+  EXPECT_EQ(store.numThinnings(), 1u);
+  for (KeyframeId id = 0; id < 4; ++id) {
+    EXPECT_EQ(store.get(id).cloud_C->size(), 500u);
+    EXPECT_EQ(store.get(id).thin_level, 1);
+  }
+  EXPECT_LT(store.memoryBytes(), unbounded.memoryBytes() * 0.6);
+}
+
+TEST(KeyframeCloudStore, AnEntryLargerThanTheBudgetIsKeptAlone) {
+  KeyframeCloudStore::Config config;
+  config.voxel_size_m = 0.0;
+  config.max_bytes = 100;  // less than any entry
+  KeyframeCloudStore store(config);
+  store.add(1, lineCloud(1000), Eigen::Isometry3d::Identity());
+  EXPECT_EQ(store.size(), 1u);
+  EXPECT_EQ(store.get(1).cloud_C->size(), 250u);  // thinned to the floor, not below
+  store.add(2, lineCloud(1000), Eigen::Isometry3d::Identity());
+  EXPECT_EQ(store.size(), 1u);
+  EXPECT_TRUE(store.contains(2));
+  EXPECT_TRUE(store.wasDropped(1));
+  EXPECT_TRUE(KeyframeCloudStore::Config{}.validate().empty());
+  KeyframeCloudStore::Config bad;
+  bad.max_thin_levels = -1;
+  EXPECT_NE(bad.validate().find("max_thin_levels"), std::string::npos);
+}
+
+TEST(KeyframeCloudStore, DroppedIdsAreTrackedForAnyIdOrder) {
+  KeyframeCloudStore::Config config;
+  config.voxel_size_m = 0.0;
+  config.max_thin_levels = 0;  // drop at once
+  KeyframeCloudStore one(config);
+  one.add(0, lineCloud(100), Eigen::Isometry3d::Identity());
+  config.max_bytes = 3 * one.memoryBytes();  // about three entries
+  KeyframeCloudStore store(config);
+  // Insertion order is not id order (stamps from two sources, a bag loop with offset ids).
+  const std::vector<KeyframeId> ids = {50, 10, 70, 30, 90, 20, 80, 60};
+  for (KeyframeId id : ids) store.add(id, lineCloud(100), Eigen::Isometry3d::Identity());
+  ASSERT_GT(store.numDropped(), 0u);
+  std::size_t dropped = 0;
+  for (KeyframeId id : ids) {
+    EXPECT_NE(store.contains(id), store.wasDropped(id)) << id;
+    dropped += store.wasDropped(id);
+  }
+  EXPECT_EQ(dropped, store.numDropped());
+  // Oldest first: the first inserted are gone, the last inserted stay.
+  EXPECT_TRUE(store.wasDropped(50));
+  EXPECT_TRUE(store.contains(60));
+  EXPECT_LE(store.memoryBytes(), config.max_bytes);
+}
+
+}  // namespace
+}  // namespace carve::mapping

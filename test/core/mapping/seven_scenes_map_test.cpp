@@ -4,6 +4,7 @@
 #include <octomap/OcTree.h>
 
 #include "carve_ros/core/dataset/dataset.h"
+#include "carve_ros/core/mapping/keyframe_cloud_store.h"
 #include "carve_ros/core/mapping/map_agreement.h"
 #include "carve_ros/core/mapping/octomap_integrator.h"
 #include "carve_ros/core/mapping/octomap_mapper.h"
@@ -86,6 +87,60 @@ TEST(SevenScenesMap, AgreesWithInsertPointCloudAndLiesOnTheSurface) {
   std::cout << "occupied voxels near the surface of the in-between frames: " << fraction * 100.0
             << "% of " << occupied << "\n";
   EXPECT_GE(fraction, 0.95);
+}
+
+// What the keyframe store costs on real data: 640x480 depth clouds (with colour, as the ROS
+// cloud carries) at stride 2, one keyframe every 0.5 s (every 15th frame at 30 fps), decimated
+// at the default 2.5 cm. Prints bytes per keyframe and per hour, then checks that a byte budget
+// holds over an hour's worth of keyframes (7200).
+TEST(SevenScenesMap, KeyframeStoreBytesPerHourAndBudget) {
+  CARVE_REQUIRE_SHARED(dir, "data/7scenes_redkitchen");
+  const auto data = dataset::openDataset("7scenes:" + dir.string());
+  KeyframeCloudStore::Config config;  // defaults: 2.5 cm decimation, colours kept
+  KeyframeCloudStore store(config);
+  std::vector<std::shared_ptr<const CompressedCloud>> clouds;
+  std::vector<Eigen::Isometry3d> poses;
+  std::size_t raw_points = 0;
+  for (std::size_t index = 0; index < data->size() && clouds.size() < 40; index += 15) {
+    const Frame frame = data->frame(index);
+    const auto& gt = frame.ground_truth;
+    ASSERT_TRUE(gt.T_W_C && gt.camera);
+    ASSERT_EQ(gt.depth_m.cols, 640);
+    cv::Mat rgb = frame.rgb;
+    if (rgb.size() != gt.depth_m.size()) rgb = cv::Mat();
+    const PointCloud cloud_C = depthToPointCloud(gt.depth_m, *gt.camera, rgb, 2);
+    raw_points += cloud_C.size();
+    const auto& entry = store.add(static_cast<KeyframeId>(index), cloud_C, *gt.T_W_C);
+    clouds.push_back(entry.cloud_C);
+    poses.push_back(*gt.T_W_C);
+  }
+  ASSERT_GE(clouds.size(), 20u);
+  const double keyframes = static_cast<double>(store.size());
+  const double bytes_per_keyframe = store.memoryBytes() / keyframes;
+  const double points_per_keyframe = store.totalPoints() / keyframes;
+  std::cout << "7-Scenes 640x480 stride 2, 2.5 cm decimation: " << raw_points / keyframes
+            << " points in, " << points_per_keyframe << " stored, " << bytes_per_keyframe
+            << " B per keyframe (" << bytes_per_keyframe / points_per_keyframe
+            << " B/point); one keyframe per 0.5 s: " << bytes_per_keyframe * 7200.0 / 1e6
+            << " MB per hour\n";
+  EXPECT_LT(points_per_keyframe, 0.5 * raw_points / keyframes);  // decimation does work
+  EXPECT_LT(bytes_per_keyframe, 9.0 * points_per_keyframe + 512.0);
+
+  // An hour of keyframes under a 16 MB budget: never above it, the newest kept.
+  config.max_bytes = 16u << 20;
+  KeyframeCloudStore bounded(config);
+  std::size_t peak = 0;
+  for (KeyframeId id = 0; id < 7200; ++id) {
+    const std::size_t k = static_cast<std::size_t>(id) % clouds.size();
+    bounded.addCompressed(id, clouds[k], poses[k]);
+    peak = std::max(peak, bounded.memoryBytes());
+  }
+  std::cout << "7200 keyframes under max_bytes = 16 MB: " << bounded.size() << " kept ("
+            << bounded.stats().dropped << " dropped, " << bounded.numThinnings()
+            << " halvings), peak " << peak / 1e6 << " MB\n";
+  EXPECT_LE(peak, config.max_bytes);
+  EXPECT_TRUE(bounded.contains(7199));
+  EXPECT_EQ(bounded.size() + bounded.numDropped(), 7200u);
 }
 
 }  // namespace

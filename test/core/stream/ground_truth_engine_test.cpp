@@ -308,6 +308,33 @@ TEST(GroundTruthEngine, MissingGroundTruthIsAnError) {
   EXPECT_THROW(engine.predict({}), Error);
 }
 
+// cancel() (WindowEngine's shutdown hook) makes predict() throw carve::Cancelled, also for a
+// window that starts after it, until clearCancel(); the engine's output is then unchanged.
+TEST(GroundTruthEngine, CancelIsStickyUntilClearedAndChangesNothing) {
+  GroundTruthEngine::Config config;
+  config.corruption = GroundTruthEngine::Corruption::parse("depth=0.02,trans=0.01,seed=5");
+  const auto frames = makeFrames(3);
+  const auto reference = GroundTruthEngine(config).predict(frames);
+  GroundTruthEngine engine(config);
+  WindowEngine& base = engine;
+  base.cancel();
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    try {
+      engine.predict(frames);
+      FAIL() << "expected carve::Cancelled";
+    } catch (const Cancelled& e) {
+      EXPECT_NE(std::string(e.what()).find("cancelled"), std::string::npos) << e.what();
+    }
+  }
+  base.clearCancel();
+  const auto again = engine.predict(frames);
+  ASSERT_EQ(again.frames.size(), reference.frames.size());
+  for (std::size_t i = 0; i < again.frames.size(); ++i) {
+    EXPECT_EQ(cv::norm(again.frames[i].depth, reference.frames[i].depth, cv::NORM_INF), 0.0);
+    EXPECT_TRUE(again.frames[i].T_C_W.isApprox(reference.frames[i].T_C_W, 0.0));
+  }
+}
+
 TEST(GroundTruthEngine, RealSevenScenesWindowIsExactUpToItsSim3) {
   CARVE_REQUIRE_SHARED(dir, "data/7scenes_redkitchen");
   dataset::SevenScenesDataset::Config data;

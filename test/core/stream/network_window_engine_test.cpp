@@ -1,10 +1,15 @@
 #include "carve_ros/core/stream/network_window_engine.h"
 
 #include <gtest/gtest.h>
+
+#include <chrono>
+#include <future>
+
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/engine/cancel_token.h"
 #include "carve_ros/core/stream/pipeline.h"
 #include "test_support.h"
 
@@ -75,6 +80,46 @@ TEST(NetworkWindowEngine, RunsTheTinyNetworkThroughThePipeline) {
   }
   const PipelineStats stats = pipeline.stats();
   EXPECT_EQ(stats.windows, results.size());
+}
+
+// WindowEngine::cancel() from another thread while predict() is inside the network: predict()
+// throws carve::Cancelled at the next check point, and after clearCancel() the engine predicts
+// exactly what it predicted before.
+TEST(NetworkWindowEngine, CancelFromAnotherThreadAbandonsThePrediction) {
+  CARVE_REQUIRE_SHARED(dir, "fixtures/vggt_tiny");
+  engine::RunnerConfig config = tinyConfig(dir);
+  config.threads = 1;
+  NetworkWindowEngine network(config);
+  WindowEngine& engine = network;
+  const std::vector<Frame> frames = fixtureFrames(dir);
+  const engine::WindowPrediction reference = engine.predict(frames);
+
+  std::promise<void> reached, cancelled;
+  std::shared_future<void> cancelled_future = cancelled.get_future().share();
+  bool after_cancel = false;
+  network.runner().cancelToken().setHook([&](const char* stage, int index) {
+    if (std::string(stage) == "aggregator frame block" && index == 2) {
+      reached.set_value();
+      cancelled_future.wait();
+    } else if (cancelled_future.wait_for(std::chrono::seconds(0)) == std::future_status::ready) {
+      after_cancel = true;  // a check point past the one where the cancel arrived
+    }
+  });
+  auto forward = std::async(std::launch::async, [&] { return engine.predict(frames); });
+  reached.get_future().wait();
+  engine.cancel();
+  cancelled.set_value();
+  EXPECT_THROW(forward.get(), Cancelled);
+  EXPECT_FALSE(after_cancel);
+
+  network.runner().cancelToken().setHook(nullptr);
+  engine.clearCancel();
+  const engine::WindowPrediction again = engine.predict(frames);
+  ASSERT_EQ(again.frames.size(), reference.frames.size());
+  for (std::size_t i = 0; i < again.frames.size(); ++i) {
+    EXPECT_EQ(cv::norm(again.frames[i].depth, reference.frames[i].depth, cv::NORM_INF), 0.0);
+    EXPECT_TRUE(again.frames[i].T_C_W.isApprox(reference.frames[i].T_C_W, 0.0));
+  }
 }
 
 }  // namespace

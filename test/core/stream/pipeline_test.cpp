@@ -272,3 +272,34 @@ TEST(Pipeline, ResetStartsANewChain) {
 
 }  // namespace
 }  // namespace carve::stream
+
+namespace carve::stream {
+namespace {
+
+// The nodelet's producer enqueues while the worker processes: process(1) must hand back each
+// window as it is done instead of draining a buffer that a live stream keeps filling.
+TEST(Pipeline, ProcessReturnsAtMostTheWindowsAskedFor) {
+  testing::SyntheticScene scene;
+  testing::SyntheticEngine engine(scene, testing::Corruption{}, 1);
+  PipelineConfig config;
+  config.keyframes.min_disparity_px = 0.0;
+  config.windows = {4, 1};
+  config.buffer.capacity = 64;
+  config.output.confidence_threshold = 0.0;
+  config.alignment.pixel_stride = 2;
+  Pipeline pipeline(config, engine);
+  for (int k = 0; k < 10; ++k) ASSERT_TRUE(pipeline.enqueue(scene.frame(k)));  // 3 windows
+  const auto first = pipeline.process(1);
+  ASSERT_EQ(first.size(), 1u);
+  EXPECT_EQ(first[0].window_id, 0);
+  const auto second = pipeline.process(1);
+  ASSERT_EQ(second.size(), 1u);
+  EXPECT_EQ(second[0].window_id, 1);
+  const auto rest = pipeline.process();
+  ASSERT_EQ(rest.size(), 1u);
+  EXPECT_EQ(rest[0].window_id, 2);
+  EXPECT_TRUE(pipeline.process(1).empty());
+}
+
+}  // namespace
+}  // namespace carve::stream

@@ -82,6 +82,40 @@ TEST(WindowScheduler, RollbackReusesTheAnchoredFrames) {
   EXPECT_EQ(next->num_shared, 2);
 }
 
+TEST(WindowScheduler, RestartDropsTheSharedFramesAndKeepsTheNewestAsPending) {
+  WindowScheduler scheduler({5, 2});
+  std::vector<Window> windows;
+  for (int i = 0; i < 8; ++i) {
+    if (auto w = scheduler.push(frameAt(i))) windows.push_back(*w);
+  }
+  ASSERT_EQ(windows.size(), 2u);  // [0..4], [3..7]
+  scheduler.restart(windows[1]);  // stale 3, 4 dropped; the newest new frames 6, 7 wait
+  EXPECT_TRUE(scheduler.nextSharedIds().empty());
+  EXPECT_EQ(scheduler.pendingNew(), 2u);
+  std::optional<Window> next;
+  for (int i = 8; i < 11; ++i) {
+    EXPECT_FALSE(next.has_value());
+    next = scheduler.push(frameAt(i));
+  }
+  ASSERT_TRUE(next.has_value());  // same cadence: a window every window_size - overlap frames
+  EXPECT_EQ(indices(*next), (std::vector<std::int64_t>{6, 7, 8, 9, 10}));
+  EXPECT_EQ(next->keyframe_ids, (std::vector<std::int64_t>{6, 7, 8, 9, 10}));
+  EXPECT_EQ(next->num_shared, 0);
+  // After the restarted window the chain shares as usual.
+  EXPECT_EQ(scheduler.nextSharedIds(), (std::vector<std::int64_t>{9, 10}));
+  // A window with a single new frame keeps just that one.
+  WindowScheduler tail_scheduler({4, 3});
+  std::optional<Window> w;
+  for (int i = 0; i < 5; ++i) w = tail_scheduler.push(frameAt(i));
+  ASSERT_TRUE(w.has_value());  // [1..4]: 3 shared, 1 new
+  ASSERT_EQ(w->num_shared, 3);
+  tail_scheduler.restart(*w);
+  EXPECT_EQ(tail_scheduler.pendingNew(), 1u);
+  const auto flushed = tail_scheduler.flush();
+  ASSERT_TRUE(flushed.has_value());
+  EXPECT_EQ(indices(*flushed), (std::vector<std::int64_t>{4}));
+}
+
 TEST(WindowScheduler, ShortSequenceFlushesOneWindowAndDefaultsValidate) {
   WindowScheduler scheduler(WindowSchedulerConfig::gpuDefaults());
   for (int i = 0; i < 5; ++i) EXPECT_FALSE(scheduler.push(frameAt(i)).has_value());

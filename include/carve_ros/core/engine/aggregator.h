@@ -6,6 +6,7 @@
 #include <torch/nn/modules/container/modulelist.h>
 #include <torch/nn/pimpl.h>
 
+#include "carve_ros/core/engine/cancel_token.h"
 #include "carve_ros/core/engine/highres_fusion.h"
 #include "carve_ros/core/engine/model_config.h"
 #include "carve_ros/core/engine/transformer_block.h"
@@ -39,6 +40,10 @@ class AggregatorImpl : public torch::nn::Module {
   // Low-res patch tokens after the CARVE fusion (before the special tokens are added), [S,P,C].
   torch::Tensor encode(const torch::Tensor& images, const torch::Tensor& images_highres = {});
 
+  // Checked before every frame/global block and inside it, and passed to the encoder (null:
+  // never cancelled); see cancel_token.h.
+  void setCancelToken(const CancelToken* token);
+
   VisionEncoder patch_embed{nullptr};
   torch::Tensor camera_token, register_token;
   torch::nn::ModuleList frame_blocks_list{nullptr}, global_blocks_list{nullptr};
@@ -49,6 +54,7 @@ class AggregatorImpl : public torch::nn::Module {
  private:
   torch::Tensor normalize(const torch::Tensor& images) const;
   ModelConfig config_;
+  const CancelToken* cancel_ = nullptr;
 };
 TORCH_MODULE(Aggregator);
 

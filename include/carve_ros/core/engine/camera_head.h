@@ -9,6 +9,7 @@
 #include <torch/nn/modules/normalization.h>
 #include <torch/nn/pimpl.h>
 
+#include "carve_ros/core/engine/cancel_token.h"
 #include "carve_ros/core/engine/model_config.h"
 #include "carve_ros/core/engine/transformer_block.h"
 
@@ -25,6 +26,10 @@ class CameraHeadImpl : public torch::nn::Module {
   // last_layer [S,P,2C] (float32) -> pose encodings of every iteration, each [S,9].
   std::vector<torch::Tensor> forward(const torch::Tensor& last_layer);
 
+  // Checked before every iteration and inside the trunk's blocks (null: never cancelled); see
+  // cancel_token.h.
+  void setCancelToken(const CancelToken* token);
+
   torch::nn::ModuleList trunk_list{nullptr};
   std::vector<Block> trunk;
   torch::nn::LayerNorm token_norm{nullptr}, trunk_norm{nullptr}, adaln_norm{nullptr};
@@ -35,6 +40,7 @@ class CameraHeadImpl : public torch::nn::Module {
 
  private:
   CameraHeadConfig config_;
+  const CancelToken* cancel_ = nullptr;
 };
 TORCH_MODULE(CameraHead);
 

@@ -2,17 +2,24 @@
 
 namespace carve::engine {
 
-// Process-wide CPU settings for running the network; call once before the first forward.
-// - LibTorch's intra-op thread count (it defaults to 1 on these machines): num_threads > 0 sets
-//   it (and OpenBLAS's own pool), 0 keeps the libraries' choice.
-// - glibc malloc: large tensors are otherwise mmap'd and unmapped on every free, so each layer
-//   page-faults its activations in again (measured: a large share of a CPU forward). We keep
-//   freed memory in the heap instead; peak RSS is unchanged.
-void configureCpuRuntime(int num_threads);
+// Process-wide CPU settings for running the network; call before the first forward. Both are
+// opt-in because they change the whole process, not just the engine: inside a shared nodelet
+// manager the camera driver, the OctoMap nodelet and others live in the same process, and a
+// network that takes every core and keeps every freed block starves them (review B11). The
+// nodelet therefore leaves both alone by default; the CLI tools own their process and ask for
+// both (their measured speed depends on it).
+// - num_threads > 0 sets LibTorch's intra-op thread count and OpenBLAS's own pool to it (on
+//   these machines LibTorch otherwise starts with the libraries' default); 0 leaves both as the
+//   process has them.
+// - tune_allocator: glibc malloc otherwise mmaps large tensors and unmaps them on every free, so
+//   each layer page-faults its activations in again (measured: a large share of a CPU forward).
+//   With it, big blocks come from the heap and freed memory stays there (M_MMAP_MAX 0,
+//   M_TRIM_THRESHOLD 1 GB, M_TOP_PAD 64 MB): the engine's peak RSS is unchanged, but the process
+//   never gives that memory back to the system, so co-located code cannot reuse it.
+void configureCpuRuntime(int num_threads, bool tune_allocator);
 
-}  // namespace carve::engine
-
-namespace carve::engine {
+// std::thread::hardware_concurrency(), at least 1: what a tool asking for "all cores" passes.
+int hardwareThreads();
 
 // OpenBLAS 0.3.21 (Debian 12) does not know AMD Zen 4 and falls back to its AVX2 "Haswell"
 // kernels; its AVX-512 "SkylakeX" kernels are 1.4x faster there (measured: sgemm 2082x1024x4096,

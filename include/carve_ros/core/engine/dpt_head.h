@@ -12,6 +12,7 @@
 #include <torch/nn/pimpl.h>
 
 #include "carve_ros/core/engine/aggregator.h"
+#include "carve_ros/core/engine/cancel_token.h"
 #include "carve_ros/core/engine/model_config.h"
 
 namespace carve::engine {
@@ -33,8 +34,15 @@ class FeatureFusionBlockImpl : public torch::nn::Module {
   // skip undefined for the block without residual; size {h,w}, or empty for 2x.
   torch::Tensor forward(const torch::Tensor& x, const torch::Tensor& skip,
                         std::vector<int64_t> size);
+  // Checked between its stages, which run at the head's highest resolutions (null: never
+  // cancelled); see cancel_token.h.
+  void setCancelToken(const CancelToken* token) { cancel_ = token; }
+
   torch::nn::Conv2d out_conv{nullptr};
   ResidualConvUnit resConfUnit1{nullptr}, resConfUnit2{nullptr};
+
+ private:
+  const CancelToken* cancel_ = nullptr;
 };
 TORCH_MODULE(FeatureFusionBlock);
 
@@ -52,6 +60,10 @@ class DptHeadImpl : public torch::nn::Module {
 
   static constexpr int64_t kFramesPerChunk = 8;
 
+  // Checked before every chunk and between its stages (null: never cancelled); see
+  // cancel_token.h.
+  void setCancelToken(const CancelToken* token);
+
   torch::nn::LayerNorm norm{nullptr};
   torch::nn::ModuleList projects{nullptr}, resize_layers{nullptr};
   std::shared_ptr<torch::nn::Module> scratch;
@@ -67,6 +79,7 @@ class DptHeadImpl : public torch::nn::Module {
                                                        int64_t out_h, int64_t out_w);
   DptHeadConfig config_;
   int64_t patch_size_;
+  const CancelToken* cancel_ = nullptr;
 };
 TORCH_MODULE(DptHead);
 

@@ -5,6 +5,7 @@
 
 #include <opencv2/core.hpp>
 
+#include "carve_ros/core/common/enum_names.h"
 #include "carve_ros/core/engine/window_prediction.h"
 
 namespace carve::engine {
@@ -15,7 +16,9 @@ enum class PreprocessMode {
   kPad,   // longer side -> 518, shorter -> multiple of 14, padded with white to 518x518
 };
 
-PreprocessMode preprocessModeFromString(const std::string& name);  // "crop" | "pad", else throws
+const EnumNames<PreprocessMode>& preprocessModeNames();  // crop, pad
+// The mode called `name`; throws carve::Error listing the names.
+PreprocessMode preprocessModeFromString(const std::string& name);
 const char* preprocessModeName(PreprocessMode mode);
 
 struct PreprocessConfig {

@@ -15,22 +15,32 @@ class Tensor;
 namespace carve::engine {
 
 struct RunnerOutput;  // runner_output.h (Torch)
+class CancelToken;    // cancel_token.h
 
 struct RunnerConfig {
-  std::string weights;           // model.safetensors (required)
-  std::string config;            // config.json; "" = VGGT-1B defaults
-  std::string key_mapping;       // optional JSON key mapping (weights.h documents the format)
-  std::string device = "cpu";    // cpu | cuda | cuda:N
-  std::string dtype = "fp32";    // backbone precision: fp32 | bf16 | fp16 (CUDA only); heads fp32
-  int threads = 0;               // CPU threads for LibTorch; 0 = all cores
-  std::string mode = "crop";     // preprocessing: crop | pad
+  std::string weights;         // model.safetensors (required)
+  std::string config;          // config.json; "" = VGGT-1B defaults
+  std::string key_mapping;     // optional JSON key mapping (weights.h documents the format)
+  std::string device = "cpu";  // cpu | cuda | cuda:N (engine_settings.h)
+  std::string dtype = "fp32";  // backbone precision: fp32 | bf16 | fp16 (CUDA only); heads fp32
+  std::string mode = "crop";   // preprocessing: crop | pad
+  // Process-wide CPU settings, applied when the Runner loads (cpu_runtime.h says why they are
+  // opt-in): threads > 0 sets LibTorch's and OpenBLAS's thread counts, 0 leaves the process's;
+  // tune_allocator keeps freed memory in glibc's heap (faster forwards, never returned).
+  int threads = 0;
+  bool tune_allocator = false;
+
   std::string validate() const;  // empty = ok; checks names and that the files exist
+  // For a program that owns its process (the CLI tools): threads 0 becomes every core and the
+  // allocator is tuned, as the tools always ran. Not for a shared nodelet manager.
+  void useWholeProcess();
 };
 
 // The network behind a Torch-free facade: the streaming layer, the ROS nodelet and the CLI use
 // this. Loads the checkpoint once (strictly: every missing, unexpected or misshapen tensor is
 // an error), then turns windows of frames into WindowPredictions. Not thread-safe: call run()
-// from one thread (LibTorch parallelises inside).
+// from one thread (LibTorch parallelises inside); only cancel() and clearCancel() may be called
+// from others.
 class Runner {
  public:
   // Throws carve::Error for a bad config, an unavailable device (cuda without CUDA), fp16 on
@@ -48,6 +58,15 @@ class Runner {
   // Torch-level entry for tools and tests: images [S,3,H,W] in [0,1] (any device), H and W
   // multiples of the patch size. Include runner_output.h to use the result.
   RunnerOutput runTensors(const at::Tensor& images);
+
+  // Abandon the forward in progress from any thread: run()/runTensors() throw carve::Cancelled
+  // at the next check point between blocks (cancel_token.h), and so does every later call until
+  // clearCancel(). The model is unchanged, so the next forward after clearCancel() gives the
+  // same result as if nothing had been cancelled.
+  void cancel();
+  void clearCancel();
+  // The token the model checks (tests set a hook on it; see CancelToken::setHook).
+  CancelToken& cancelToken();
 
   const RunnerConfig& config() const;
   std::string engineName() const;   // "vggt" or "carve"

@@ -5,6 +5,7 @@
 #include <torch/nn/modules/normalization.h>
 #include <torch/nn/pimpl.h>
 
+#include "carve_ros/core/engine/cancel_token.h"
 #include "carve_ros/core/engine/rope.h"
 
 namespace carve::engine {
@@ -53,10 +54,17 @@ class BlockImpl : public torch::nn::Module {
   // x [B,N,C] -> [B,N,C]; never modifies x (callers keep it as an intermediate).
   torch::Tensor forward(const torch::Tensor& x, const Rope2d& rope = {});
 
+  // Checked between the attention and the MLP, which halves the longest uncancellable stretch
+  // of a CPU forward (null: never cancelled); see cancel_token.h.
+  void setCancelToken(const CancelToken* token) { cancel_ = token; }
+
   torch::nn::LayerNorm norm1{nullptr}, norm2{nullptr};
   SelfAttention attn{nullptr};
   Mlp mlp{nullptr};
   torch::Tensor ls1_gamma, ls2_gamma;  // "ls1.gamma", "ls2.gamma" (undefined without layerscale)
+
+ private:
+  const CancelToken* cancel_ = nullptr;
 };
 TORCH_MODULE(Block);
 

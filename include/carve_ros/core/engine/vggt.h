@@ -40,6 +40,11 @@ class VggtImpl : public torch::nn::Module {
   void setBackboneDtype(torch::ScalarType dtype);
   torch::ScalarType backboneDtype() const { return backbone_dtype_; }
 
+  // Lets another thread abandon forward(): every module checks `token` between its blocks and
+  // forward() then throws carve::Cancelled (cancel_token.h). Null (the default): never
+  // cancelled. The token must outlive the model or be reset to null.
+  void setCancelToken(const CancelToken* token);
+
   const ModelConfig& config() const { return config_; }
 
   Aggregator aggregator{nullptr};
@@ -52,7 +57,8 @@ class VggtImpl : public torch::nn::Module {
 };
 TORCH_MODULE(Vggt);
 
-// "fp32" | "bf16" | "fp16" -> scalar type; anything else is a carve::Error listing the names.
+// A name of dtypeNames() (engine_settings.h) -> scalar type; anything else is a carve::Error
+// listing the names.
 torch::ScalarType parseBackboneDtype(const std::string& name);
 
 }  // namespace carve::engine

@@ -8,6 +8,7 @@
 #include <torch/nn/modules/normalization.h>
 #include <torch/nn/pimpl.h>
 
+#include "carve_ros/core/engine/cancel_token.h"
 #include "carve_ros/core/engine/model_config.h"
 #include "carve_ros/core/engine/transformer_block.h"
 
@@ -35,6 +36,9 @@ class VisionEncoderImpl : public torch::nn::Module {
   // pos_embed resized to a grid of grid_h x grid_w patches: [1, 1 + grid_h*grid_w, C] in float32.
   torch::Tensor interpolatePosEmbed(int64_t grid_h, int64_t grid_w);
 
+  // Checked before every block and inside it (null: never cancelled); see cancel_token.h.
+  void setCancelToken(const CancelToken* token);
+
   PatchEmbed patch_embed{nullptr};
   torch::Tensor cls_token, pos_embed, register_tokens, mask_token;
   torch::nn::ModuleList blocks_list{nullptr};
@@ -44,6 +48,7 @@ class VisionEncoderImpl : public torch::nn::Module {
  private:
   EncoderConfig config_;
   int64_t patch_size_;
+  const CancelToken* cancel_ = nullptr;
 };
 TORCH_MODULE(VisionEncoder);
 

@@ -2,6 +2,9 @@
 
 #include <condition_variable>
 #include <cstddef>
+#include <cstdint>
+#include <deque>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -23,7 +26,19 @@ namespace carve::mapping {
 // replayed into the new one before the two are swapped under the lock, so nothing is lost and
 // insertKeyframe never waits for a rebuild. What the map integrates is exactly what it stores
 // (the decimated, quantised cloud), so a rebuild equals a fresh integration with the new poses.
-// Thread-safe: every public method may be called from any thread.
+//
+// Bounded memory: with store.max_bytes the store thins and then drops its oldest keyframes (see
+// KeyframeCloudStore). A dropped keyframe stays in the live map as it was integrated; its step
+// in the history is discarded with it (and clears that only preceded dropped keyframes), so the
+// history is bounded by the store. A REBUILD KEEPS ONLY WHAT IS STORED: it integrates the
+// stored keyframes (and the clears among them) into an empty tree, so after drops the voxels
+// seen only by dropped keyframes are not in the rebuilt map. Size max_bytes for the stretch of
+// the run a correction may re-pose (bytes per keyframe: storeStats()). updatePoses ignores (and
+// counts) dropped ids, so a loop closure over old keyframes still moves the stored ones.
+//
+// Thread-safe: every public method may be called from any thread. prune() may run on a timer
+// thread beside inserts and rebuilds: it only compacts the live tree under the lock (same
+// voxels, no change reported).
 class OctomapMapper {
  public:
   struct Config {
@@ -32,6 +47,13 @@ class OctomapMapper {
     std::size_t rebuild_batch_scans = 8;  // keyframes per integrateBatch during a rebuild
     int rebuild_threads = 0;  // threads of the rebuild's integrator; 0 = integrator.num_threads
     std::string validate() const;
+  };
+
+  // The store's share of diagnostics, plus the mapper's own bookkeeping.
+  struct StoreStats {
+    KeyframeStoreStats store;
+    std::size_t history_ops = 0;             // steps a rebuild replays (keyframes + clears)
+    std::uint64_t ignored_pose_updates = 0;  // updatePoses ids that had been dropped
   };
 
   explicit OctomapMapper(const Config& config);
@@ -46,9 +68,11 @@ class OctomapMapper {
   IntegrationStats insertKeyframe(KeyframeId id, const PointCloud& cloud_C,
                                   const Eigen::Isometry3d& T_W_C);
 
-  // Moves keyframes and starts a background rebuild (queued behind a running one). Throws
-  // carve::Error naming the first unknown id, before moving anything.
-  void updatePoses(const std::map<KeyframeId, Eigen::Isometry3d>& T_W_C_by_id);
+  // Moves keyframes and starts a background rebuild (queued behind a running one). Ids dropped
+  // from the store are ignored and counted (returned, and in storeStats()); no rebuild when
+  // nothing stored moved. Throws carve::Error naming the first id that was never in the map,
+  // before moving anything.
+  std::size_t updatePoses(const std::map<KeyframeId, Eigen::Isometry3d>& T_W_C_by_id);
   void requestRebuild();        // rebuild with the current poses
   bool rebuildPending() const;  // requested or running
   void waitForRebuild() const;  // until no rebuild is requested or running
@@ -56,7 +80,11 @@ class OctomapMapper {
   double lastRebuildSeconds() const;
 
   void reset();  // empties the map and the store, abandons a running rebuild
-  void prune();  // octomap's prune of the live tree (less memory, same voxels)
+  // octomap's prune of the live tree: less memory, the same voxels (every leaf keeps its
+  // log-odds; integration expands pruned nodes where updates reach them). Takes the lock for one
+  // pass over the tree; reports no change to takeChanges(). A rebuild's new tree is not pruned
+  // until the next call.
+  void prune();
   // octomap_server's ~clear_bbx; recorded, so a rebuild clears the box again at the same point.
   void clearBoundingBox(const Eigen::Vector3d& min_W, const Eigen::Vector3d& max_W);
   void save(const std::string& path) const;  // .bt or .ot
@@ -65,6 +93,7 @@ class OctomapMapper {
   std::size_t numKeyframes() const;
   std::size_t storedPoints() const;
   std::size_t storeMemoryBytes() const;
+  StoreStats storeStats() const;
   // Changes since the last call; `full` after a rebuild swap or reset.
   MapChanges takeChanges();
   bool hasChanges() const;  // cheap: whether takeChanges() would report anything
@@ -77,6 +106,11 @@ class OctomapMapper {
     return fn(static_cast<const OctomapIntegrator&>(*live_));
   }
 
+  // Tests only: called on the rebuild thread, without the lock, after the rebuild has replayed
+  // the history it started from and before it replays what came meanwhile and swaps the trees
+  // (so a test can insert keyframes "during" a rebuild deterministically). Empty = none.
+  void setRebuildHookForTest(std::function<void()> hook);
+
  private:
   // One step of the map's history, replayed in order by a rebuild.
   struct Op {
@@ -87,9 +121,13 @@ class OctomapMapper {
   };
 
   void rebuildLoop();
-  // Applies ops [begin, end) to `target`, with clouds and poses looked up under the lock.
-  bool replay(std::size_t begin, std::size_t end, std::uint64_t generation,
+  // Applies ops [begin, end) (absolute step numbers) to `target`, with clouds and poses looked
+  // up under the lock; steps discarded meanwhile (dropped keyframes) are skipped.
+  bool replay(std::uint64_t begin, std::uint64_t end, std::uint64_t generation,
               OctomapIntegrator* target);
+  // Discards the leading steps whose keyframe left the store (and clears before them).
+  void trimHistory();
+  std::uint64_t historyEnd() const { return history_base_ + history_.size(); }
 
   const Config config_;
   OctomapIntegrator::Config rebuild_integrator_config_;
@@ -98,7 +136,10 @@ class OctomapMapper {
   mutable std::condition_variable cv_;
   std::unique_ptr<OctomapIntegrator> live_;
   KeyframeCloudStore store_;
-  std::vector<Op> history_;
+  std::deque<Op> history_;
+  std::uint64_t history_base_ = 0;  // absolute step number of history_.front()
+  std::uint64_t ignored_pose_updates_ = 0;
+  std::function<void()> rebuild_hook_;
   std::uint64_t generation_ = 0;  // bumped by reset(): a rebuild of an older one is dropped
   bool rebuild_requested_ = false;
   bool rebuilding_ = false;

@@ -1,5 +1,7 @@
 #pragma once
 
+#include <atomic>
+#include <cstddef>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -74,12 +76,18 @@ class GroundTruthEngine : public WindowEngine {
   explicit GroundTruthEngine(const Config& config);
   engine::WindowPrediction predict(const std::vector<Frame>& frames) override;
   std::string name() const override { return "groundtruth"; }
+  // predict() throws carve::Cancelled at its next check (its start and between frames).
+  void cancel() override { cancelled_.store(true); }
+  void clearCancel() override { cancelled_.store(false); }
   const WindowTruth& lastWindow() const { return last_; }
   const Config& config() const { return config_; }
 
  private:
+  void checkCancel(const char* stage, std::size_t frame) const;
+
   const Config config_;
   WindowTruth last_;
+  std::atomic<bool> cancelled_{false};
 };
 
 }  // namespace carve::stream

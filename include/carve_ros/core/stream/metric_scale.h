@@ -47,12 +47,24 @@ struct ScaleEstimate {
   bool metric = false;   // true once the mode has produced a metric value
   int samples = 0;       // frames (depth) or pose pairs (trajectory) behind the value
   geometry::Sim3 S_E_W;  // kExternalTrajectory: chain frame -> external frame
+  // Since the last reset, in the two reference modes: frames that came without a reference
+  // (no metric depth image, e.g. none at the image's stamp; no external pose), and frames
+  // whose reference could not be used (wrong image type, fewer than min_depth_pixels valid
+  // pixel pairs, e.g. a saturated or empty depth image).
+  std::uint64_t missing_references = 0;
+  std::uint64_t unusable_references = 0;
 };
 
 // Observes the chain's outputs against metric references and keeps the current scale.
-// Metric depth: frame.ground_truth.depth_m (CV_32FC1 metres or CV_16UC1 millimetres, at the
-// source image's resolution or any resolution proportional to it). External trajectory:
-// frame.ground_truth.T_W_C (the ROS layer fills it from TF/odometry).
+// Metric depth: frame.ground_truth.depth_m (CV_32FC1 metres, NaN/0/inf invalid; or CV_16UC1
+// millimetres, 0 invalid and 65535 saturated = invalid; REP 118), at the source image's
+// resolution or any resolution proportional to it; network pixel centres are mapped to the
+// depth pixel that contains them. Each frame gives the median metric / chain ratio of its valid
+// pixels; the scale is the median over frames. External trajectory: frame.ground_truth.T_W_C
+// (the ROS layer fills it from TF/odometry); Sim(3) Umeyama on the camera centres once the
+// external centres spread over min_baseline_m (RMS about their mean); a straight-line path
+// (collinear centres, where the rotation about the line is undetermined) still gives the
+// scale, with S_E_W's rotation taken as the smallest one that maps the lines.
 class MetricScaleEstimator {
  public:
   using Config = MetricScaleConfig;
@@ -73,6 +85,8 @@ class MetricScaleEstimator {
   const Config config_;
   std::deque<double> frame_ratios_;
   std::deque<std::pair<Eigen::Vector3d, Eigen::Vector3d>> centres_;  // (chain, external)
+  std::uint64_t missing_ = 0;
+  std::uint64_t unusable_ = 0;
 };
 
 }  // namespace carve::stream

@@ -20,6 +20,9 @@ class NetworkWindowEngine : public WindowEngine {
   // Throws carve::Error on an empty window or a frame without an image.
   engine::WindowPrediction predict(const std::vector<Frame>& frames) override;
   std::string name() const override;
+  // Forwarded to engine::Runner: predict() throws carve::Cancelled between network blocks.
+  void cancel() override;
+  void clearCancel() override;
 
   engine::Runner& runner() { return runner_; }
 

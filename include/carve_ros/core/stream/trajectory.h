@@ -19,19 +19,29 @@ struct TrajectoryEntry {
 };
 
 // The chained keyframe poses in the global frame, one per keyframe (the output policy decides
-// which window's pose a shared frame keeps).
+// which window's pose a shared frame keeps). Bounded when max_length > 0: only the newest
+// max_length entries (by keyframe id) are kept, so a long run does not grow it forever; 0 keeps
+// them all (the offline tool writes the whole trajectory).
 class Trajectory {
  public:
-  void set(const TrajectoryEntry& entry);  // inserts or replaces by keyframe id
+  explicit Trajectory(std::size_t max_length = 0) : max_length_(max_length) {}
+
+  // Inserts or replaces by keyframe id; then drops the oldest ids beyond max_length (an entry
+  // older than all kept ones in a full trajectory is dropped at once).
+  void set(const TrajectoryEntry& entry);
   std::optional<TrajectoryEntry> find(std::int64_t keyframe_id) const;
   std::vector<TrajectoryEntry> entries() const;  // by keyframe id
   std::size_t size() const { return entries_.size(); }
+  std::size_t maxLength() const { return max_length_; }
+  std::uint64_t numDropped() const { return dropped_; }  // entries dropped by the bound
   void clear() { entries_.clear(); }
 
   // TUM lines "stamp_s tx ty tz qx qy qz qw", translations multiplied by `scale`.
   std::string toTum(double scale = 1.0) const;
 
  private:
+  std::size_t max_length_ = 0;
+  std::uint64_t dropped_ = 0;
   std::map<std::int64_t, TrajectoryEntry> entries_;
 };
 

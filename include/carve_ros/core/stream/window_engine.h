@@ -17,6 +17,16 @@ class WindowEngine {
   virtual ~WindowEngine() = default;
   virtual engine::WindowPrediction predict(const std::vector<Frame>& frames) = 0;
   virtual std::string name() const = 0;
+
+  // Shutdown mid-window (nodelet unload): a CPU forward takes seconds, so the thread that stops
+  // the worker calls cancel() before joining it, and the predict() in progress on the worker
+  // throws carve::Cancelled (error.h) at its next check point (between network blocks) instead
+  // of finishing the window. The request stays until clearCancel(): a predict() that starts
+  // after cancel() throws at once too, so stop-then-join has no race. Both may be called from
+  // any thread. The default (an engine without check points) ignores them and finishes its
+  // window.
+  virtual void cancel() {}
+  virtual void clearCancel() {}
 };
 
 }  // namespace carve::stream

@@ -47,6 +47,11 @@ class WindowScheduler {
   // The engine or aligner rejected `window`: its new frames are not in the global frame, so
   // the next window must share the frames `window` shared (its first num_shared) instead.
   void rollback(const Window& window);
+  // The chain restarts after the rejected `window` (too many rejections in a row): the shared
+  // frames are dropped and the last min(overlap, new) new frames of `window` become pending
+  // (ahead of any that wait), so the next window has num_shared = 0 and starts from the newest
+  // keyframes. Windows keep their cadence: the next one forms after window_size - those frames.
+  void restart(const Window& window);
   void reset();
 
   // Keyframe ids the next window will share (held back by output policies that wait).

@@ -15,6 +15,12 @@ namespace carve::dataset::internal {
 // last chunk is cached).
 class RosbagReader {
  public:
+  // The largest uncompressed chunk accepted (1 GiB; rosbag's default chunk is 768 KiB, and a
+  // chunk holds at least one message, so this is the largest message too). A chunk header
+  // claiming more is an error naming the chunk, and decompression output grows only as data
+  // comes, so a corrupted size field cannot make the reader allocate what it claims.
+  static constexpr std::uint32_t kMaxChunkBytes = std::uint32_t{1} << 30;
+
   struct Connection {
     std::uint32_t id = 0;
     std::string topic;

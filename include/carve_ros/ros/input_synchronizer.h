@@ -1,0 +1,116 @@
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+
+#include <image_transport/image_transport.h>
+#include <image_transport/subscriber_filter.h>
+#include <message_filters/pass_through.h>
+#include <message_filters/subscriber.h>
+#include <message_filters/sync_policies/approximate_time.h>
+#include <message_filters/synchronizer.h>
+#include <ros/ros.h>
+#include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/Image.h>
+#include <tf2_ros/buffer.h>
+
+#include "carve_ros/core/common/frame.h"
+#include "carve_ros/ros/carve_params.h"
+#include "carve_ros/ros/health_monitor.h"
+
+namespace carve_ros {
+
+// What a frame must carry before the pipeline may see it, derived once from the configuration.
+struct InputNeeds {
+  bool depth = false;        // metric depth paired by approximate time (scale_mode metric_depth,
+                             // groundtruth engine)
+  bool camera_info = false;  // calibrated intrinsics required (groundtruth engine)
+  bool pose = false;         // a TF pose at the image stamp (groundtruth, external_trajectory)
+  std::string pose_target;   // TF frames of that pose; an empty source = the image's frame_id
+  std::string pose_source;
+
+  static InputNeeds from(const CarveNodeletConfig& config);
+};
+
+// Turns CarveNodelet's input topics into complete frames, without ever blocking a callback or
+// sleep-polling: the image is paired with metric depth by approximate time (message_filters,
+// ~depth_sync_tolerance_s), the latest valid CameraInfo is attached, and when a pose is needed
+// the frame waits for TF through tf2's transformable-request callback (what tf2_ros's
+// MessageFilter does), bounded by ~tf_timeout_s. Every message is validated by the
+// conversions; a bad one is dropped and counted in the HealthMonitor with its topic and reason.
+// Frames are handed to `on_frame` from the thread that completed them (a subscriber callback
+// or the TF listener); it must be quick (the keyframe gate).
+class InputSynchronizer {
+ public:
+  using FrameCallback = std::function<void(carve::Frame&& frame, const std_msgs::Header& header)>;
+
+  InputSynchronizer(ros::NodeHandle& nh, const CarveNodeletConfig& config,
+                    std::shared_ptr<tf2_ros::Buffer> tf_buffer, HealthMonitor& health,
+                    FrameCallback on_frame, std::string log_name);
+  ~InputSynchronizer();
+  InputSynchronizer(const InputSynchronizer&) = delete;
+  InputSynchronizer& operator=(const InputSynchronizer&) = delete;
+
+  // Unsubscribes and cancels waiting TF requests; no callback runs after it returns.
+  void shutdown();
+  // Drops frames whose TF did not come within tf_timeout_s (called from a timer too).
+  void expireWaiting();
+  std::string imageTopic() const;
+
+ private:
+  struct Waiting {
+    carve::Frame frame;
+    std_msgs::Header header;
+    std::string target, source;
+    ros::WallTime deadline;
+  };
+
+  void imageCallback(const sensor_msgs::ImageConstPtr& image);
+  void imageDepthCallback(const sensor_msgs::ImageConstPtr& image,
+                          const sensor_msgs::ImageConstPtr& depth);
+  void cameraInfoCallback(const sensor_msgs::CameraInfoConstPtr& info);
+  // Converts and validates; false (counted) when the set must be dropped.
+  bool assemble(const sensor_msgs::Image& image, const sensor_msgs::Image* depth,
+                carve::Frame* frame);
+  void completeWithPose(carve::Frame&& frame, const std_msgs::Header& header);
+  void onTransformable(tf2::TransformableRequestHandle request, tf2::TransformableResult result);
+  void deliver(carve::Frame&& frame, const std_msgs::Header& header);
+  // Counts the dropped message by topic and logs the reason (throttled).
+  void drop(const std::string& topic, const std::string& reason);
+  void tfMissing(const std::string& what);
+
+  const CarveNodeletConfig config_;
+  const InputNeeds needs_;
+  std::shared_ptr<tf2_ros::Buffer> tf_buffer_;
+  HealthMonitor& health_;
+  FrameCallback on_frame_;
+  const std::string log_name_;
+
+  using SyncPolicy =
+      message_filters::sync_policies::ApproximateTime<sensor_msgs::Image, sensor_msgs::Image>;
+  std::unique_ptr<image_transport::ImageTransport> image_transport_;
+  image_transport::Subscriber image_sub_;           // when no depth is needed
+  image_transport::SubscriberFilter image_filter_;  // when it is
+  message_filters::Subscriber<sensor_msgs::Image> depth_filter_;
+  // Only messages whose layout checks out reach the synchronizer: a bad one is counted once,
+  // by its own topic, and never pairs with anything.
+  message_filters::PassThrough<sensor_msgs::Image> valid_images_, valid_depths_;
+  std::unique_ptr<message_filters::Synchronizer<SyncPolicy>> sync_;
+  ros::Subscriber info_sub_;
+  std::string image_topic_, depth_topic_, info_topic_;
+
+  std::mutex mutex_;  // everything below; never held while calling out
+  bool shut_down_ = false;
+  std::optional<carve::geometry::PinholeCamera> camera_;
+  std::int64_t next_index_ = 0;
+  std::uint64_t images_in_ = 0, paired_ = 0;
+  std::optional<tf2::TransformableCallbackHandle> tf_callback_;
+  std::map<tf2::TransformableRequestHandle, Waiting> waiting_;
+};
+
+}  // namespace carve_ros
