@@ -17,11 +17,7 @@
 namespace carve_ros {
 namespace enc = sensor_msgs::image_encodings;
 
-namespace {
-
-// The message's fields, checked (carve::checkImageLayout) before its data is touched. cv_bridge
-// is not used for input: it throws on padded data and trusts sizes that wrap in uint32.
-carve::ImageLayout checkedLayout(const sensor_msgs::Image& image, carve::ImageUse use) {
+carve::ImageLayout checkImageMessage(const sensor_msgs::Image& image, carve::ImageUse use) {
   carve::RawImageFields fields;
   fields.width = image.width;
   fields.height = image.height;
@@ -32,10 +28,8 @@ carve::ImageLayout checkedLayout(const sensor_msgs::Image& image, carve::ImageUs
   return carve::checkImageLayout(fields, use);
 }
 
-}  // namespace
-
 cv::Mat toRgb(const sensor_msgs::Image& image) {
-  const carve::ImageLayout layout = checkedLayout(image, carve::ImageUse::kColour);
+  const carve::ImageLayout layout = checkImageMessage(image, carve::ImageUse::kColour);
   const std::string& e = layout.encoding;
   if (e == enc::RGB8) return carve::copyImageRows(layout, image.data.data(), image.data.size());
   // Converted straight from the message's rows: one pass, no intermediate copy.
@@ -61,7 +55,7 @@ cv::Mat toRgb(const sensor_msgs::Image& image) {
 }
 
 cv::Mat toDepthMetres(const sensor_msgs::Image& image) {
-  const carve::ImageLayout layout = checkedLayout(image, carve::ImageUse::kDepth);
+  const carve::ImageLayout layout = checkImageMessage(image, carve::ImageUse::kDepth);
   const cv::Mat rows = carve::imageRowsView(layout, image.data.data(), image.data.size());
   const float nan = std::numeric_limits<float>::quiet_NaN();
   cv::Mat depth(rows.size(), CV_32FC1);

@@ -1,6 +1,5 @@
 #include "carve_ros/ros/input_synchronizer.h"
 
-#include "carve_ros/core/common/image_layout.h"
 #include "carve_ros/ros/conversions.h"
 #include "carve_ros/ros/topics.h"
 
@@ -11,18 +10,6 @@ namespace {
 constexpr tf2::TransformableRequestHandle kTransformableNow = 0;
 constexpr tf2::TransformableRequestHandle kNeverTransformable = 0xffffffffffffffffULL;
 constexpr std::size_t kMaxWaitingForTf = 64;
-
-// Throws carve::Error naming the field when the image's layout does not hold up.
-void checkLayout(const sensor_msgs::Image& image, carve::ImageUse use) {
-  carve::RawImageFields fields;
-  fields.width = image.width;
-  fields.height = image.height;
-  fields.encoding = image.encoding;
-  fields.is_bigendian = image.is_bigendian != 0;
-  fields.step = image.step;
-  fields.data_size = image.data.size();
-  carve::checkImageLayout(fields, use);
-}
 
 }  // namespace
 
@@ -69,7 +56,7 @@ InputSynchronizer::InputSynchronizer(ros::NodeHandle& nh, const CarveNodeletConf
   image_filter_.registerCallback([this](const sensor_msgs::ImageConstPtr& image) {
     health_.noteImage();
     try {
-      checkLayout(*image, carve::ImageUse::kColour);
+      checkImageMessage(*image, carve::ImageUse::kColour);
     } catch (const std::exception& e) {
       drop(image_topic_, e.what());
       return;
@@ -82,7 +69,7 @@ InputSynchronizer::InputSynchronizer(ros::NodeHandle& nh, const CarveNodeletConf
   });
   depth_filter_.registerCallback([this](const sensor_msgs::ImageConstPtr& depth) {
     try {
-      checkLayout(*depth, carve::ImageUse::kDepth);
+      checkImageMessage(*depth, carve::ImageUse::kDepth);
     } catch (const std::exception& e) {
       drop(depth_topic_, e.what());
       return;

@@ -48,14 +48,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     return -1;
   }
   carve::fuzz::expectOnlyCarveErrors(kTarget, [&] {
-    carve::RawImageFields fields;
-    fields.width = image.width;
-    fields.height = image.height;
-    fields.encoding = image.encoding;
-    fields.is_bigendian = image.is_bigendian != 0;
-    fields.step = image.step;
-    fields.data_size = image.data.size();
-    const carve::ImageLayout layout = carve::checkImageLayout(fields, carve::ImageUse::kAny);
+    const carve::ImageLayout layout = carve_ros::checkImageMessage(image, carve::ImageUse::kAny);
     const std::uint64_t w = image.width, h = image.height;
     if (layout.width != static_cast<int>(w) || layout.height != static_cast<int>(h) ||
         layout.row_bytes != w * layout.channels * layout.bytes_per_channel ||

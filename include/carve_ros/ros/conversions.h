@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
+#include "carve_ros/core/common/image_layout.h"
 #include "carve_ros/core/geometry/pinhole_camera.h"
 
 // Free conversions between core types and ROS messages, testable without a master.
@@ -27,6 +28,11 @@ namespace carve_ros {
 // carve::checkImageLayout for what is rejected (zero, huge or elongated sizes, step < row,
 // short data, other encodings).
 cv::Mat toRgb(const sensor_msgs::Image& image);
+
+// The image message's layout, checked field by field before its data is touched
+// (carve::checkImageLayout, 64-bit sizes). cv_bridge is not used for input: it throws on padded
+// data and trusts sizes that wrap in uint32. Throws carve::Error naming the field.
+carve::ImageLayout checkImageMessage(const sensor_msgs::Image& image, carve::ImageUse use);
 
 // A metric depth image (32FC1 metres, or 16UC1 / mono16 millimetres, REP 118; either byte
 // order) -> CV_32FC1 metres, NaN invalid (32FC1 <= 0, NaN or inf; 16-bit 0). Same checks as toRgb.
