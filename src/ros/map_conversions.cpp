@@ -171,9 +171,7 @@ T readValue(const std::uint8_t* p, bool swap) {
 
 }  // namespace
 
-carve::mapping::PointCloud fromOrganisedCloud(const sensor_msgs::PointCloud2& cloud, int stride) {
-  if (stride < 1)
-    throw carve::Error("fromOrganisedCloud: stride must be >= 1, got " + std::to_string(stride));
+carve::PointCloudLayout checkCloudMessage(const sensor_msgs::PointCloud2& cloud) {
   carve::PointCloudFields fields;
   fields.fields.reserve(cloud.fields.size());
   for (const auto& f : cloud.fields)
@@ -184,7 +182,13 @@ carve::mapping::PointCloud fromOrganisedCloud(const sensor_msgs::PointCloud2& cl
   fields.row_step = cloud.row_step;
   fields.is_bigendian = cloud.is_bigendian != 0;
   fields.data_size = cloud.data.size();
-  const carve::PointCloudLayout layout = carve::checkPointCloudLayout(fields);
+  return carve::checkPointCloudLayout(fields);
+}
+
+carve::mapping::PointCloud fromOrganisedCloud(const sensor_msgs::PointCloud2& cloud, int stride) {
+  if (stride < 1)
+    throw carve::Error("fromOrganisedCloud: stride must be >= 1, got " + std::to_string(stride));
+  const carve::PointCloudLayout layout = checkCloudMessage(cloud);
 
   carve::mapping::PointCloud out;
   // An empty cloud may claim any size on its other side (width 0, height 2^32-1, no data).

@@ -40,16 +40,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     return -1;
   }
   carve::fuzz::expectOnlyCarveErrors(kTarget, [&] {
-    carve::PointCloudFields fields;
-    for (const auto& f : cloud.fields)
-      fields.fields.push_back({f.name, f.offset, f.datatype, f.count});
-    fields.width = cloud.width;
-    fields.height = cloud.height;
-    fields.point_step = cloud.point_step;
-    fields.row_step = cloud.row_step;
-    fields.is_bigendian = cloud.is_bigendian != 0;
-    fields.data_size = cloud.data.size();
-    const carve::PointCloudLayout layout = carve::checkPointCloudLayout(fields);
+    const carve::PointCloudLayout layout = carve_ros::checkCloudMessage(cloud);
     if (layout.width == 0 || layout.height == 0) return;
     std::size_t last_field_end = std::max({layout.x, layout.y, layout.z}) + 4;
     if (layout.rgb) last_field_end = std::max(last_field_end, *layout.rgb + 4);

@@ -5,6 +5,7 @@
 #include <std_msgs/Header.h>
 #include <visualization_msgs/MarkerArray.h>
 
+#include "carve_ros/core/common/point_cloud_layout.h"
 #include "carve_ros/core/mapping/map_serialization.h"
 #include "carve_ros/core/mapping/occupied_voxels.h"
 #include "carve_ros/core/mapping/point_cloud.h"
@@ -47,6 +48,9 @@ nav_msgs::OccupancyGrid toOccupancyGrid(const carve::mapping::OccupancyGrid2D& g
 // data is read (carve::checkPointCloudLayout: fields within point_step, point_step * width <=
 // row_step, row_step * height <= data size, all in 64 bit); big-endian clouds are swapped.
 // Throws only carve::Error, naming the field, for any bad message or a stride < 1.
+// The cloud message's layout, checked field by field before its data is touched
+// (carve::checkPointCloudLayout, 64-bit sizes). Throws carve::Error naming the field.
+carve::PointCloudLayout checkCloudMessage(const sensor_msgs::PointCloud2& cloud);
 carve::mapping::PointCloud fromOrganisedCloud(const sensor_msgs::PointCloud2& cloud, int stride);
 
 }  // namespace carve_ros
