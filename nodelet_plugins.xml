@@ -11,4 +11,10 @@
       services, faster, throttled, and rebuildable when poses change).
     </description>
   </class>
+  <class name="carve_ros/DecompressNodelet" type="carve_ros::DecompressNodelet" base_class_type="nodelet::Nodelet">
+    <description>
+      Decodes sensor_msgs/CompressedImage (JPEG/PNG) into rgb8 images for nodelets that take raw
+      images only (image_proc/rectify with transport:=compressed).
+    </description>
+  </class>
 </library>

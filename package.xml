@@ -43,6 +43,7 @@
   <depend>rosbag</depend>
   <depend>tf2_msgs</depend>
   <exec_depend>rviz</exec_depend>
+  <exec_depend>image_proc</exec_depend>  <!-- rectify:=true loads image_proc/rectify -->
 
   <test_depend>rostest</test_depend>
   <test_depend>gtest</test_depend>

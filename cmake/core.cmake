@@ -54,7 +54,7 @@ endfunction()
 # Modules, in dependency order. Each owns src/core/<module>/module.cmake.
 # CARVE_SKIP_MODULES (a ;-list) leaves modules out of a local build, e.g. while one is mid-edit.
 set(CARVE_SKIP_MODULES "" CACHE STRING "core modules to leave out of this build")
-foreach(_module common geometry engine sim dataset stream mapping eval)
+foreach(_module common geometry engine sim dataset stream loop mapping eval)
   if(_module IN_LIST CARVE_SKIP_MODULES)
     continue()
   endif()

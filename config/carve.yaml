@@ -18,6 +18,14 @@ tune_allocator: false
 gt_world_frame: world       # groundtruth engine: ground-truth TF (world -> camera)
 gt_camera_frame: camera_gt
 corrupt: ""
+# Inputs (README "Running on your camera")
+transport: raw              # raw | compressed (image/compressed, JPEG/PNG decoded in the nodelet)
+depth_transport: raw        # raw | compressedDepth
+intrinsics: estimated       # estimated (network FoV) | calibrated (camera_info) | auto
+calibrated_depth: keep_depth  # keep_depth | focal_ratio: how predictions follow the calibration
+rectified: false            # images rectified by image_proc (launch rectify:=true): camera_info's P
+camera_info_sync_tolerance_s: 0.02
+use_imu: false              # map up from the accelerometer on `imu` (launch imu:=TOPIC)
 # Scheduling
 queue_size: 4
 image_timeout_s: 5.0

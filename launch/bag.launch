@@ -11,6 +11,11 @@
   <arg name="device" default="cpu"/>
   <arg name="dtype" default="fp32"/>
   <arg name="scale_mode" default="none"/>
+  <arg name="intrinsics" default="estimated"/>  <!-- estimated | calibrated | auto -->
+  <arg name="transport" default="raw"/>         <!-- raw | compressed (<image>/compressed) -->
+  <arg name="depth_transport" default="raw"/>   <!-- raw | compressedDepth -->
+  <arg name="rectify" default="false"/>         <!-- image_proc/rectify before CarveNodelet -->
+  <arg name="imu" default=""/>                  <!-- sensor_msgs/Imu topic in the bag -->
   <arg name="rate" default="1.0"/>
   <arg name="delay" default="3.0"/>     <!-- seconds for the nodelets to load before playing -->
   <arg name="loop" default="false"/>
@@ -30,6 +35,11 @@
     <arg name="device" value="$(arg device)"/>
     <arg name="dtype" value="$(arg dtype)"/>
     <arg name="scale_mode" value="$(arg scale_mode)"/>
+    <arg name="intrinsics" value="$(arg intrinsics)"/>
+    <arg name="transport" value="$(arg transport)"/>
+    <arg name="depth_transport" value="$(arg depth_transport)"/>
+    <arg name="rectify" value="$(arg rectify)"/>
+    <arg name="imu" value="$(arg imu)"/>
     <arg name="octomap" value="$(arg octomap)"/>
     <arg name="rviz" value="$(arg rviz)"/>
     <arg name="params" value="$(arg params)"/>

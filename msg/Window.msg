@@ -8,6 +8,10 @@ float64[] fx                  # intrinsics of the published depth images, one pe
 float64[] fy
 float64[] cx
 float64[] cy
+bool intrinsics_calibrated    # fx..cy are the calibration (~intrinsics, camera_info), else the
+                              # network's own estimate
+float64[] focal_error         # with intrinsics_calibrated: the network's fx / calibrated fx - 1
+float64[] fov_x_estimated_deg # the network's own horizontal field of view, one per frame
 uint32 width                  # size of the published depth images
 uint32 height
 float64 scale                 # factor from the window's normalised units to map units
@@ -19,6 +23,8 @@ bool new_segment              # this window starts a segment (see segment_reason
 bool map_reset                # the map frame was defined anew (start, ~reset, time jump back,
                               # image size change): a map built so far no longer fits; published
                               # before this window's clouds
+string map_up_source          # with map_reset: where the map's up came from (imu | images), or
+                              # odom / camera for those ~map_alignment modes
 string segment_reason         # start | reset: <why> | recovery after N rejected windows: <why>
 bool rejected                 # true: the window was not integrated (see reject_reason)
 string reject_reason

@@ -26,6 +26,7 @@
 #include "carve_ros/core/stream/pipeline.h"
 #include "carve_ros/ros/carve_params.h"
 #include "carve_ros/ros/health_monitor.h"
+#include "carve_ros/ros/imu_input.h"
 #include "carve_ros/ros/input_synchronizer.h"
 #include "carve_ros/ros/ros_log_sink.h"
 #include "carve_ros/ros/window_publisher.h"
@@ -73,6 +74,7 @@ class CarveNodelet : public nodelet::Nodelet {
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
   ros::ServiceServer reset_srv_, pause_srv_, resume_srv_;
   std::unique_ptr<carve::WorkerQueue<Job>> worker_;
+  std::unique_ptr<ImuInput> imu_;              // ~use_imu
   std::unique_ptr<InputSynchronizer> inputs_;  // last: its callbacks use everything above
 
   std::atomic<bool> paused_{false};
@@ -133,10 +135,14 @@ void CarveNodelet::onInit() {
 
   publisher_ = std::make_unique<WindowPublisher>(nh, config_, getName());
   const InputNeeds needs = InputNeeds::from(config_);
-  if (needs.pose || !config_.odom_frame.empty()) {
+  if (needs.pose || !config_.odom_frame.empty() || config_.use_imu) {
     tf_buffer_ = std::make_shared<tf2_ros::Buffer>(ros::Duration(30.0));
     tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_);
     publisher_->setTfBuffer(tf_buffer_);
+  }
+  if (config_.use_imu) {
+    imu_ = std::make_unique<ImuInput>(nh, tf_buffer_, *health_, getName());
+    publisher_->setImu(imu_.get());
   }
   carve::WorkerQueue<Job>::Options queue;
   queue.name = getName() + " worker";
@@ -155,9 +161,14 @@ void CarveNodelet::onInit() {
       },
       getName());
   health_->setInputTopic(inputs_->imageTopic());
-  NODELET_INFO("CarveNodelet: engine %s, windows of %d (%d shared), listening on %s",
-               engine_->name().c_str(), config_.pipeline.windows.window_size,
-               config_.pipeline.windows.overlap, inputs_->imageTopic().c_str());
+  NODELET_INFO(
+      "CarveNodelet: engine %s, windows of %d (%d shared), intrinsics %s%s, listening on "
+      "%s%s%s",
+      engine_->name().c_str(), config_.pipeline.windows.window_size,
+      config_.pipeline.windows.overlap,
+      carve::stream::intrinsicsModeName(config_.pipeline.intrinsics.mode).c_str(),
+      config_.rectified ? " (rectified images)" : "", inputs_->imageTopic().c_str(),
+      imu_ ? ", gravity from " : "", imu_ ? imu_->topic().c_str() : "");
 }
 
 void CarveNodelet::onFrame(carve::Frame&& frame, const std_msgs::Header& header) {
@@ -331,6 +342,7 @@ void CarveNodelet::shutdown() {
   pause_srv_.shutdown();
   resume_srv_.shutdown();
   if (inputs_) inputs_->shutdown();
+  if (imu_) imu_->shutdown();
   if (engine_) engine_->cancel();
   if (worker_) worker_->stop();
 }

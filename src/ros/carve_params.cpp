@@ -7,10 +7,24 @@ namespace carve_ros {
 
 using C = CarveNodeletConfig;
 using carve::stream::alignMethodNames;
+using carve::stream::calibratedDepthNames;
 using carve::stream::confidenceThresholdNames;
 using carve::stream::depthResolutionNames;
+using carve::stream::intrinsicsModeNames;
 using carve::stream::overlapPolicyNames;
 using carve::stream::scaleModeNames;
+
+const std::vector<std::pair<std::string, ImageTransportKind>>& imageTransportNames() {
+  static const std::vector<std::pair<std::string, ImageTransportKind>> names = {
+      {"raw", ImageTransportKind::kRaw}, {"compressed", ImageTransportKind::kCompressed}};
+  return names;
+}
+
+const std::vector<std::pair<std::string, DepthTransportKind>>& depthTransportNames() {
+  static const std::vector<std::pair<std::string, DepthTransportKind>> names = {
+      {"raw", DepthTransportKind::kRaw}, {"compressedDepth", DepthTransportKind::kCompressedDepth}};
+  return names;
+}
 
 const std::vector<ParamEntry<C>>& carveNodeletParams() {
   static const std::vector<ParamEntry<C>> table = {
@@ -67,7 +81,38 @@ const std::vector<ParamEntry<C>>& carveNodeletParams() {
           "groundtruth engine: TF frame of the ground-truth camera"),
       param<std::string, C>(
           "corrupt", [](C & c) -> auto& { return c.engine.corrupt; },
-          "groundtruth engine: corruption, e.g. depth=0.02,trans=0.01,rot=0.5,fov=0.03,seed=1"),
+          "groundtruth engine: corruption, e.g. "
+          "depth=0.02,trans=0.01,rot=0.5,fov=0.03,drift_rot=0.5,"
+          "drift_scale=0.02,seed=1 (README: the corruption keys)"),
+      enumParam<ImageTransportKind, C>(
+          "transport", [](C & c) -> auto& { return c.transport; }, imageTransportNames(),
+          "colour images: raw (image) or compressed (image/compressed, JPEG/PNG decoded here)"),
+      enumParam<DepthTransportKind, C>(
+          "depth_transport", [](C & c) -> auto& { return c.depth_transport; },
+          depthTransportNames(),
+          "metric depth: raw (metric_depth) or compressedDepth (metric_depth/compressedDepth)"),
+      enumParam<carve::stream::IntrinsicsMode, C>(
+          "intrinsics", [](C & c) -> auto& { return c.pipeline.intrinsics.mode; },
+          intrinsicsModeNames(),
+          "estimated (the network's FoV), calibrated (camera_info; images wait for it) or auto "
+          "(calibrated once a valid camera_info arrived)"),
+      enumParam<carve::stream::CalibratedDepth, C>(
+          "calibrated_depth", [](C & c) -> auto& { return c.pipeline.intrinsics.depth; },
+          calibratedDepthNames(),
+          "how a prediction is re-expressed for the calibrated focal length: keep_depth "
+          "(rescale the points laterally) or focal_ratio (scale depth by f_cal / f_net)"),
+      param<bool, C>(
+          "rectified", [](C & c) -> auto& { return c.rectified; },
+          "the images come rectified by image_proc/rectify (launch: rectify:=true): the "
+          "calibration is camera_info's P and its distortion no longer applies"),
+      param<double, C>(
+          "camera_info_sync_tolerance_s",
+          [](C & c) -> auto& { return c.camera_info_sync_tolerance_s; },
+          "intrinsics calibrated: camera_info pairs with the image closest in time within this"),
+      param<bool, C>(
+          "use_imu", [](C & c) -> auto& { return c.use_imu; },
+          "map_alignment gravity: up from the accelerometer on imu (sensor_msgs/Imu, averaged "
+          "over the first window, rotated through TF) instead of from the images"),
       param<int, C>(
           "queue_size", [](C & c) -> auto& { return c.queue_size; },
           "frames waiting for the engine; the oldest is dropped beyond"),
@@ -172,6 +217,10 @@ std::string validate(const CarveNodeletConfig& config) {
     return "~map_alignment is '" + config.map_alignment + "'; valid: " + alignments;
   if (config.map_alignment == "odom" && config.odom_frame.empty())
     return "~map_alignment odom needs ~odom_frame and ~base_frame";
+  if (config.use_imu && resolvedMapAlignment(config) != carve::stream::MapAlignment::kGravity)
+    return "~use_imu levels the map by gravity: it needs ~map_alignment gravity (or auto without "
+           "~odom_frame), got '" +
+           config.map_alignment + "'";
   if (config.queue_size < 1 || config.queue_size > 1000)
     return "~queue_size must be in [1, 1000], got " + std::to_string(config.queue_size);
   // Timing parameters: 0 would make the worker spin (and flush a window after every frame).
@@ -187,6 +236,9 @@ std::string validate(const CarveNodeletConfig& config) {
   if (!in_range(config.depth_sync_tolerance_s, 0.0, 1.0))
     return "~depth_sync_tolerance_s must be in (0, 1] s, got " +
            std::to_string(config.depth_sync_tolerance_s);
+  if (!in_range(config.camera_info_sync_tolerance_s, 0.0, 1.0))
+    return "~camera_info_sync_tolerance_s must be in (0, 1] s, got " +
+           std::to_string(config.camera_info_sync_tolerance_s);
   if (config.max_path_length < 1) return "~max_path_length must be >= 1";
   if (config.pipeline.scale.mode == carve::stream::ScaleMode::kExternalTrajectory &&
       config.odom_frame.empty() &&

@@ -75,24 +75,42 @@ cv::Mat toDepthMetres(const sensor_msgs::Image& image) {
   return depth;
 }
 
+namespace {
+
+// A dense copy of a CV_32FC1 or CV_8UC3 image into a message of the given encoding.
+sensor_msgs::ImagePtr toImageMessage(const cv::Mat& image, const std::string& encoding,
+                                     const std_msgs::Header& header) {
+  auto msg = boost::make_shared<sensor_msgs::Image>();
+  msg->header = header;
+  msg->height = static_cast<std::uint32_t>(image.rows);
+  msg->width = static_cast<std::uint32_t>(image.cols);
+  msg->encoding = encoding;
+  msg->is_bigendian = __BYTE_ORDER__ == __ORDER_BIG_ENDIAN__;
+  const std::size_t row_bytes = static_cast<std::size_t>(image.cols) * image.elemSize();
+  msg->step = static_cast<std::uint32_t>(row_bytes);
+  msg->data.resize(row_bytes * image.rows);
+  for (int v = 0; v < image.rows; ++v) {
+    std::memcpy(&msg->data[v * row_bytes], image.ptr(v), row_bytes);
+  }
+  return msg;
+}
+
+}  // namespace
+
 sensor_msgs::ImagePtr toFloatImage(const cv::Mat& image, const std_msgs::Header& header) {
   if (image.type() != CV_32FC1 || image.dims != 2) {
     throw carve::Error("toFloatImage: expected a CV_32FC1 image, got type " +
                        cv::typeToString(image.type()));
   }
-  auto msg = boost::make_shared<sensor_msgs::Image>();
-  msg->header = header;
-  msg->height = static_cast<std::uint32_t>(image.rows);
-  msg->width = static_cast<std::uint32_t>(image.cols);
-  msg->encoding = enc::TYPE_32FC1;
-  msg->is_bigendian = __BYTE_ORDER__ == __ORDER_BIG_ENDIAN__;
-  const std::size_t row_bytes = static_cast<std::size_t>(image.cols) * sizeof(float);
-  msg->step = static_cast<std::uint32_t>(row_bytes);
-  msg->data.resize(row_bytes * image.rows);
-  for (int v = 0; v < image.rows; ++v) {
-    std::memcpy(&msg->data[v * row_bytes], image.ptr<float>(v), row_bytes);
+  return toImageMessage(image, enc::TYPE_32FC1, header);
+}
+
+sensor_msgs::ImagePtr toRgbImage(const cv::Mat& rgb, const std_msgs::Header& header) {
+  if (rgb.type() != CV_8UC3 || rgb.dims != 2) {
+    throw carve::Error("toRgbImage: expected a CV_8UC3 RGB image, got type " +
+                       cv::typeToString(rgb.type()));
   }
-  return msg;
+  return toImageMessage(rgb, enc::RGB8, header);
 }
 
 sensor_msgs::CameraInfoPtr toCameraInfo(const carve::geometry::PinholeCamera& camera,
@@ -109,7 +127,7 @@ sensor_msgs::CameraInfoPtr toCameraInfo(const carve::geometry::PinholeCamera& ca
   return info;
 }
 
-carve::geometry::PinholeCamera fromCameraInfo(const sensor_msgs::CameraInfo& info) {
+carve::CameraInfoFields cameraInfoFields(const sensor_msgs::CameraInfo& info) {
   carve::CameraInfoFields fields;
   fields.width = info.width;
   fields.height = info.height;
@@ -117,7 +135,12 @@ carve::geometry::PinholeCamera fromCameraInfo(const sensor_msgs::CameraInfo& inf
   fields.D = info.D;
   std::copy(info.K.begin(), info.K.end(), fields.K.begin());
   std::copy(info.P.begin(), info.P.end(), fields.P.begin());
-  const carve::CameraIntrinsics k = carve::checkCameraIntrinsics(fields);
+  return fields;
+}
+
+carve::geometry::PinholeCamera fromCameraInfo(const sensor_msgs::CameraInfo& info,
+                                              carve::CameraMatrix matrix) {
+  const carve::CameraIntrinsics k = carve::checkCameraIntrinsics(cameraInfoFields(info), matrix);
   return carve::geometry::PinholeCamera{k.fx, k.fy, k.cx, k.cy, k.width, k.height};
 }
 

@@ -28,6 +28,11 @@ void HealthMonitor::setCalibratedCamera(const carve::geometry::PinholeCamera& ca
   calibrated_ = camera;
 }
 
+void HealthMonitor::setCameraWarning(const std::string& warning) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  camera_warning_ = warning;
+}
+
 void HealthMonitor::noteImage() {
   std::lock_guard<std::mutex> lock(mutex_);
   ++images_;
@@ -92,7 +97,11 @@ void HealthMonitor::noteWindow(const carve::stream::WindowResult& window, double
   recoveries_ = stats.recoveries;
   segment_ = static_cast<std::uint32_t>(window.segment);
   if (window.new_segment) last_segment_reason_ = window.segment_reason;
-  if (!window.frames.empty()) estimated_ = window.frames.back().camera_original;
+  if (!window.frames.empty()) {
+    estimated_ = window.frames.back().camera_original;
+    calibrated_outputs_ = window.frames.back().calibrated;
+    focal_error_ = window.frames.back().focal_error;
+  }
 }
 
 void HealthMonitor::report(diagnostic_updater::DiagnosticStatusWrapper& status) {
@@ -117,9 +126,9 @@ void HealthMonitor::report(diagnostic_updater::DiagnosticStatusWrapper& status) 
   status.add("recoveries (chain restarted)", recoveries_);
   status.add("segment", segment_);
   if (!depth_topic_.empty()) {
-    status.add("images without metric depth within " + std::to_string(pairing_tolerance_s_) +
-                   " s on " + depth_topic_,
-               unpaired_);
+    status.add(
+        "images unpaired within " + std::to_string(pairing_tolerance_s_) + " s on " + depth_topic_,
+        unpaired_);
   }
   status.add("window inference (ms)", last_inference_ms_);
   status.add("window alignment + outputs (ms)", last_pipeline_ms_);
@@ -129,13 +138,18 @@ void HealthMonitor::report(diagnostic_updater::DiagnosticStatusWrapper& status) 
   status.add("scale mode", carve::stream::scaleModeName(scale_.mode));
   status.add("scale", scale_.scale);
   status.add("scale is metric", scale_.metric ? "yes" : "no");
-  if (calibrated_ && estimated_ && calibrated_->fx > 0 && calibrated_->fy > 0) {
+  status.add("intrinsics", calibrated_outputs_ ? "calibrated (camera_info)" : "estimated");
+  if (calibrated_outputs_) {
+    // The outputs use the calibration; the network's own focal length is reported against it.
+    status.add("network fx error vs camera_info (%)", 100.0 * focal_error_);
+  } else if (calibrated_ && estimated_ && calibrated_->fx > 0 && calibrated_->fy > 0) {
     // Intrinsics from the network vs the calibrated camera, at the source resolution.
     status.add("fx error vs camera_info (%)",
                100.0 * std::abs(estimated_->fx - calibrated_->fx) / calibrated_->fx);
     status.add("fy error vs camera_info (%)",
                100.0 * std::abs(estimated_->fy - calibrated_->fy) / calibrated_->fy);
   }
+  if (!camera_warning_.empty()) status.add("camera calibration", camera_warning_);
   if (!last_bad_input_.empty()) status.add("last bad input", last_bad_input_);
   if (!last_reject_reason_.empty()) status.add("last rejected window", last_reject_reason_);
   if (!last_error_.empty()) status.add("last error caught", last_error_);
@@ -158,6 +172,8 @@ void HealthMonitor::report(diagnostic_updater::DiagnosticStatusWrapper& status) 
     status.summary(DiagnosticStatus::WARN, "dropping input: " + last_bad_input_);
   } else if (last_rejected_) {
     status.summary(DiagnosticStatus::WARN, "last window rejected: " + last_reject_reason_);
+  } else if (!camera_warning_.empty()) {
+    status.summary(DiagnosticStatus::WARN, camera_warning_);
   } else {
     status.summary(DiagnosticStatus::OK, windows_ > 0 ? "mapping" : "receiving images");
   }

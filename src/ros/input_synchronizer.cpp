@@ -1,5 +1,9 @@
 #include "carve_ros/ros/input_synchronizer.h"
 
+#include <algorithm>
+
+#include "carve_ros/core/common/camera_intrinsics.h"
+#include "carve_ros/ros/compressed_conversions.h"
 #include "carve_ros/ros/conversions.h"
 #include "carve_ros/ros/topics.h"
 
@@ -18,7 +22,8 @@ InputNeeds InputNeeds::from(const CarveNodeletConfig& config) {
   const bool ground_truth = config.engine.engineKind() == carve::stream::EngineKind::kGroundTruth;
   InputNeeds needs;
   needs.depth = ground_truth || config.pipeline.scale.mode == ScaleMode::kMetricDepth;
-  needs.camera_info = ground_truth;
+  needs.camera_info =
+      ground_truth || config.pipeline.intrinsics.mode == carve::stream::IntrinsicsMode::kCalibrated;
   needs.pose = ground_truth || config.pipeline.scale.mode == ScaleMode::kExternalTrajectory;
   needs.pose_target = ground_truth ? config.gt_world_frame : config.odom_frame;
   needs.pose_source = ground_truth ? config.gt_camera_frame : std::string();
@@ -35,51 +40,58 @@ InputSynchronizer::InputSynchronizer(ros::NodeHandle& nh, const CarveNodeletConf
       health_(health),
       on_frame_(std::move(on_frame)),
       log_name_(std::move(log_name)) {
-  image_transport_ = std::make_unique<image_transport::ImageTransport>(nh);
-  info_sub_ = nh.subscribe(topics::kCameraInfo, 2, &InputSynchronizer::cameraInfoCallback, this);
-  info_topic_ = info_sub_.getTopic();
   if (needs_.pose && tf_buffer_) {
     tf_callback_ = tf_buffer_->addTransformableCallback(
         [this](tf2::TransformableRequestHandle request, const std::string&, const std::string&,
                ros::Time, tf2::TransformableResult result) { onTransformable(request, result); });
   }
-  if (!needs_.depth) {
-    image_sub_ =
-        image_transport_->subscribe(topics::kImage, 4, &InputSynchronizer::imageCallback, this);
-    image_topic_ = image_sub_.getTopic();
-    return;
+  // The pairing first: a message must find it in place.
+  const double tolerance =
+      std::max(needs_.depth ? config_.depth_sync_tolerance_s : 0.0,
+               needs_.camera_info ? config_.camera_info_sync_tolerance_s : 0.0);
+  if (needs_.depth && needs_.camera_info) {
+    image_depth_info_sync_ = std::make_unique<message_filters::Synchronizer<ImageDepthInfoPolicy>>(
+        ImageDepthInfoPolicy(10), valid_images_, valid_depths_, valid_infos_);
+    image_depth_info_sync_->setMaxIntervalDuration(ros::Duration(tolerance));
+    image_depth_info_sync_->registerCallback(&InputSynchronizer::onSet, this);
+  } else if (needs_.depth) {
+    image_depth_sync_ = std::make_unique<message_filters::Synchronizer<ImageDepthPolicy>>(
+        ImageDepthPolicy(10), valid_images_, valid_depths_);
+    image_depth_sync_->setMaxIntervalDuration(ros::Duration(tolerance));
+    image_depth_sync_->registerCallback(&InputSynchronizer::onImageDepth, this);
+  } else if (needs_.camera_info) {
+    image_info_sync_ = std::make_unique<message_filters::Synchronizer<ImageInfoPolicy>>(
+        ImageInfoPolicy(10), valid_images_, valid_infos_);
+    image_info_sync_->setMaxIntervalDuration(ros::Duration(tolerance));
+    image_info_sync_->registerCallback(&InputSynchronizer::onImageInfo, this);
+  } else {
+    valid_images_.registerCallback(
+        [this](const sensor_msgs::ImageConstPtr& image) { onSet(image, nullptr, nullptr); });
   }
-  image_filter_.subscribe(*image_transport_, topics::kImage, 4);
-  depth_filter_.subscribe(nh, topics::kMetricDepth, 4);
-  image_topic_ = image_filter_.getTopic();
-  depth_topic_ = depth_filter_.getTopic();
-  image_filter_.registerCallback([this](const sensor_msgs::ImageConstPtr& image) {
-    health_.noteImage();
-    try {
-      checkImageMessage(*image, carve::ImageUse::kColour);
-    } catch (const std::exception& e) {
-      drop(image_topic_, e.what());
-      return;
+
+  info_sub_ = nh.subscribe(topics::kCameraInfo, 4, &InputSynchronizer::cameraInfoIn, this);
+  info_topic_ = info_sub_.getTopic();
+  if (needs_.depth) {
+    if (config_.depth_transport == DepthTransportKind::kCompressedDepth) {
+      depth_sub_ = nh.subscribe(nh.resolveName(topics::kMetricDepth) + "/compressedDepth", 4,
+                                &InputSynchronizer::compressedDepthIn, this);
+    } else {
+      depth_sub_ = nh.subscribe(topics::kMetricDepth, 4, &InputSynchronizer::depthIn, this);
     }
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      ++images_in_;
-    }
-    valid_images_.add(image);
-  });
-  depth_filter_.registerCallback([this](const sensor_msgs::ImageConstPtr& depth) {
-    try {
-      checkImageMessage(*depth, carve::ImageUse::kDepth);
-    } catch (const std::exception& e) {
-      drop(depth_topic_, e.what());
-      return;
-    }
-    valid_depths_.add(depth);
-  });
-  sync_ = std::make_unique<message_filters::Synchronizer<SyncPolicy>>(SyncPolicy(10), valid_images_,
-                                                                      valid_depths_);
-  sync_->setMaxIntervalDuration(ros::Duration(config_.depth_sync_tolerance_s));
-  sync_->registerCallback(&InputSynchronizer::imageDepthCallback, this);
+    depth_topic_ = depth_sub_.getTopic();
+  }
+  if (config_.transport == ImageTransportKind::kCompressed) {
+    // image_transport's naming (<image>/compressed), decoded here: Debian has no plugin for it.
+    compressed_sub_ = nh.subscribe(nh.resolveName(topics::kImage) + "/compressed", 4,
+                                   &InputSynchronizer::compressedColourIn, this);
+    image_topic_ = compressed_sub_.getTopic();
+  } else {
+    image_transport_ = std::make_unique<image_transport::ImageTransport>(nh);
+    image_sub_ = image_transport_->subscribe(topics::kImage, 4, &InputSynchronizer::colourIn, this);
+    image_topic_ = image_sub_.getTopic();
+  }
+  if (needs_.depth) partners_ = depth_topic_;
+  if (needs_.camera_info) partners_ += (partners_.empty() ? "" : " and ") + info_topic_;
 }
 
 InputSynchronizer::~InputSynchronizer() { shutdown(); }
@@ -93,8 +105,8 @@ void InputSynchronizer::shutdown() {
     waiting.swap(waiting_);
   }
   image_sub_.shutdown();
-  image_filter_.unsubscribe();
-  depth_filter_.unsubscribe();
+  compressed_sub_.shutdown();
+  depth_sub_.shutdown();
   info_sub_.shutdown();
   if (tf_buffer_) {
     for (const auto& entry : waiting) tf_buffer_->cancelTransformableRequest(entry.first);
@@ -105,49 +117,144 @@ void InputSynchronizer::shutdown() {
 
 std::string InputSynchronizer::imageTopic() const { return image_topic_; }
 
-void InputSynchronizer::cameraInfoCallback(const sensor_msgs::CameraInfoConstPtr& info) {
-  try {
-    const carve::geometry::PinholeCamera camera = fromCameraInfo(*info);
-    health_.setCalibratedCamera(camera);
-    std::lock_guard<std::mutex> lock(mutex_);
-    camera_ = camera;
-  } catch (const std::exception& e) {
-    drop(info_topic_, e.what());
-  }
-}
+// Every entry point is a roscpp callback: nothing may escape (it would end the whole manager).
 
-void InputSynchronizer::imageCallback(const sensor_msgs::ImageConstPtr& image) {
+void InputSynchronizer::colourIn(const sensor_msgs::ImageConstPtr& image) try {
   health_.noteImage();
   try {
-    carve::Frame frame;
-    if (!assemble(*image, nullptr, &frame)) return;
-    completeWithPose(std::move(frame), image->header);
+    checkImageMessage(*image, carve::ImageUse::kColour);
   } catch (const std::exception& e) {
-    // A roscpp callback: nothing may escape (it would end the whole manager).
-    health_.noteError(std::string("image callback: ") + e.what());
+    drop(image_topic_, e.what());
+    return;
   }
-}
-
-void InputSynchronizer::imageDepthCallback(const sensor_msgs::ImageConstPtr& image,
-                                           const sensor_msgs::ImageConstPtr& depth) {
-  std::uint64_t unpaired = 0;
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    ++paired_;
-    unpaired = images_in_ - std::min(images_in_, paired_);
+    ++images_in_;
   }
-  health_.notePairing(unpaired, depth_topic_, config_.depth_sync_tolerance_s);
+  valid_images_.add(image);
+} catch (const std::exception& e) {
+  health_.noteError(std::string("image callback: ") + e.what());
+}
+
+void InputSynchronizer::compressedColourIn(const sensor_msgs::CompressedImageConstPtr& image) try {
+  health_.noteImage();
+  cv::Mat rgb;
   try {
-    carve::Frame frame;
-    if (!assemble(*image, depth.get(), &frame)) return;
-    completeWithPose(std::move(frame), image->header);
+    rgb = toRgb(*image);
   } catch (const std::exception& e) {
-    health_.noteError(std::string("image + depth callback: ") + e.what());
+    drop(image_topic_, e.what());
+    return;
   }
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++images_in_;
+  }
+  // Decoded once into an rgb8 message: from here on it is a raw image like any other.
+  valid_images_.add(toRgbImage(rgb, image->header));
+} catch (const std::exception& e) {
+  health_.noteError(std::string("compressed image callback: ") + e.what());
+}
+
+void InputSynchronizer::depthIn(const sensor_msgs::ImageConstPtr& depth) try {
+  try {
+    checkImageMessage(*depth, carve::ImageUse::kDepth);
+  } catch (const std::exception& e) {
+    drop(depth_topic_, e.what());
+    return;
+  }
+  valid_depths_.add(depth);
+} catch (const std::exception& e) {
+  health_.noteError(std::string("depth callback: ") + e.what());
+}
+
+void InputSynchronizer::compressedDepthIn(const sensor_msgs::CompressedImageConstPtr& depth) try {
+  cv::Mat metres;
+  try {
+    metres = toDepthMetres(*depth);
+  } catch (const std::exception& e) {
+    drop(depth_topic_, e.what());
+    return;
+  }
+  valid_depths_.add(toFloatImage(metres, depth->header));
+} catch (const std::exception& e) {
+  health_.noteError(std::string("compressed depth callback: ") + e.what());
+}
+
+void InputSynchronizer::cameraInfoIn(const sensor_msgs::CameraInfoConstPtr& info) try {
+  carve::geometry::PinholeCamera camera;
+  try {
+    camera = cameraOf(*info);
+  } catch (const std::exception& e) {
+    drop(info_topic_, e.what());
+    return;
+  }
+  health_.setCalibratedCamera(camera);
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    camera_ = camera;
+  }
+  if (needs_.camera_info) valid_infos_.add(info);
+} catch (const std::exception& e) {
+  health_.noteError(std::string("camera_info callback: ") + e.what());
+}
+
+carve::geometry::PinholeCamera InputSynchronizer::cameraOf(const sensor_msgs::CameraInfo& info) {
+  const carve::CameraInfoFields fields = cameraInfoFields(info);
+  const carve::geometry::PinholeCamera camera =
+      fromCameraInfo(info, config_.rectified ? carve::CameraMatrix::kP : carve::CameraMatrix::kK);
+  std::string warning;
+  const std::string distortion = carve::distortionDescription(fields);
+  if (config_.rectified && !distortion.empty() &&
+      !carve::rectifiableDistortionModel(info.distortion_model)) {
+    warning = info_topic_ + " has " + distortion +
+              ", a model image_proc/rectify cannot undo (plumb_bob, rational_polynomial, "
+              "equidistant): the images keep their distortion";
+  } else if (!config_.rectified && !distortion.empty()) {
+    warning = info_topic_ + " has " + distortion +
+              ": the images are used distorted, as a pinhole camera (launch with rectify:=true)";
+  }
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (warning != distortion_warned_) {
+    distortion_warned_ = warning;
+    health_.setCameraWarning(warning);
+    if (!warning.empty()) ROS_WARN_NAMED(log_name_, "%s", warning.c_str());
+  }
+  return camera;
+}
+
+void InputSynchronizer::onSet(const sensor_msgs::ImageConstPtr& image,
+                              const sensor_msgs::ImageConstPtr& depth,
+                              const sensor_msgs::CameraInfoConstPtr& info) try {
+  if (!partners_.empty()) {
+    std::uint64_t unpaired = 0;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      ++paired_;
+      unpaired = images_in_ - std::min(images_in_, paired_);
+    }
+    health_.notePairing(unpaired, partners_,
+                        std::max(depth ? config_.depth_sync_tolerance_s : 0.0,
+                                 info ? config_.camera_info_sync_tolerance_s : 0.0));
+  }
+  carve::Frame frame;
+  if (!assemble(*image, depth.get(), info.get(), &frame)) return;
+  completeWithPose(std::move(frame), image->header);
+} catch (const std::exception& e) {
+  health_.noteError(std::string("image set: ") + e.what());
+}
+
+void InputSynchronizer::onImageDepth(const sensor_msgs::ImageConstPtr& image,
+                                     const sensor_msgs::ImageConstPtr& depth) {
+  onSet(image, depth, nullptr);
+}
+
+void InputSynchronizer::onImageInfo(const sensor_msgs::ImageConstPtr& image,
+                                    const sensor_msgs::CameraInfoConstPtr& info) {
+  onSet(image, nullptr, info);
 }
 
 bool InputSynchronizer::assemble(const sensor_msgs::Image& image, const sensor_msgs::Image* depth,
-                                 carve::Frame* frame) {
+                                 const sensor_msgs::CameraInfo* info, carve::Frame* frame) {
   try {
     frame->rgb = toRgb(image);
   } catch (const std::exception& e) {
@@ -164,16 +271,14 @@ bool InputSynchronizer::assemble(const sensor_msgs::Image& image, const sensor_m
   }
   frame->stamp_ns = static_cast<std::int64_t>(image.header.stamp.toNSec());
   frame->name = image.header.frame_id.empty() ? "carve_camera_optical" : image.header.frame_id;
-  {
+  if (info) {
+    frame->ground_truth.camera = cameraOf(*info);  // validated on arrival
+  } else {
     std::lock_guard<std::mutex> lock(mutex_);
     frame->ground_truth.camera = camera_;
   }
-  if (needs_.camera_info && !frame->ground_truth.camera) {
-    drop(info_topic_,
-         "no valid CameraInfo yet (the groundtruth engine needs the "
-         "calibrated intrinsics)");
-    return false;
-  }
+  // The pipeline's ~intrinsics decides whether the calibration is used.
+  frame->calibration = frame->ground_truth.camera;
   return true;
 }
 

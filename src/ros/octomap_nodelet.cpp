@@ -89,7 +89,7 @@ class OctomapNodelet : public nodelet::Nodelet {
   std::mutex stats_mutex_;
   std::uint64_t clouds_in_ = 0, clouds_inserted_ = 0, clouds_rejected_ = 0, resets_ = 0;
   std::uint64_t errors_ = 0;
-  double last_insert_ms_ = 0.0, last_publish_ms_ = 0.0;
+  double last_insert_ms_ = 0.0, last_publish_ms_ = 0.0, last_publish_lock_ms_ = 0.0;
   std::string last_problem_, last_reset_;
 };
 
@@ -244,19 +244,25 @@ void OctomapNodelet::handle(Job& job) {
 void OctomapNodelet::publishMap() {
   ScopedLogName log_name(getName());
   const ros::WallTime start = ros::WallTime::now();
+  bool rendered = false;
+  double longest_lock_ms = 0.0;
   try {
-    const carve::mapping::MapChanges changes = mapper_->takeChanges();
-    if (!changes.any()) return;
+    // The publisher takes the mapper's changes and renders only what changed, in short map
+    // locks: insertion goes on meanwhile.
     std_msgs::Header header;
     header.stamp = ros::Time::now();
     header.frame_id = config_.frame_id;
-    map_publisher_->publish(*mapper_, changes, header);
+    const auto update = map_publisher_->publish(*mapper_, header);
+    rendered = update.rendered;
+    longest_lock_ms = update.longest_slice_s * 1e3;
   } catch (const std::exception& e) {
     // A rendering problem must not take the manager (and the map) down.
     noteProblem(std::string("publishing the map: ") + e.what(), false);
   }
+  if (!rendered) return;
   std::lock_guard<std::mutex> lock(stats_mutex_);
   last_publish_ms_ = (ros::WallTime::now() - start).toSec() * 1e3;
+  last_publish_lock_ms_ = longest_lock_ms;
 }
 
 bool OctomapNodelet::resetService(std_srvs::Empty::Request&, std_srvs::Empty::Response&) {
@@ -320,7 +326,9 @@ void OctomapNodelet::produceDiagnostics(diagnostic_updater::DiagnosticStatusWrap
     status.summary(diagnostic_msgs::DiagnosticStatus::ERROR, config_error_);
     return;
   }
-  const auto stats = mapper_->stats();
+  // The publisher's cached counts: no walk of the tree under the lock insertion needs.
+  const auto stats = map_publisher_->stats().value_or(carve::mapping::MapStats{});
+  const auto lock_wait = mapper_->lockWaitStats();
   const std::uint64_t dropped = worker_->dropped();
   std::lock_guard<std::mutex> lock(stats_mutex_);
   status.add("clouds received", clouds_in_);
@@ -339,6 +347,8 @@ void OctomapNodelet::produceDiagnostics(diagnostic_updater::DiagnosticStatusWrap
   status.add("keyframes dropped from the store (budget)", store.store.dropped);
   status.add("last insert (ms)", last_insert_ms_);
   status.add("last publish (ms)", last_publish_ms_);
+  status.add("last publish, longest map lock (ms)", last_publish_lock_ms_);
+  status.add("longest insert wait for the map lock (ms)", lock_wait.max_wait_s * 1e3);
   status.add("rebuilds", mapper_->rebuildsCompleted());
   if (config_.projected_ground == carve::mapping::GroundReference::kAuto) {
     const auto ground_z = map_publisher_->groundLevel();

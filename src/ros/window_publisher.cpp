@@ -42,12 +42,24 @@ std::string WindowPublisher::cameraFrame(const carve::stream::FrameOutput& frame
   return frame.name.empty() ? "carve_camera_optical" : frame.name;
 }
 
-void WindowPublisher::anchorMap(const carve::stream::WindowResult& window,
-                                const std::string& camera_frame) {
+std::optional<Eigen::Vector3d> WindowPublisher::imuUp(const carve::stream::WindowResult& window,
+                                                      const std::string& camera_frame) {
+  if (!imu_ || anchor_.mode() == carve::stream::MapAlignment::kCamera) return std::nullopt;
+  std::string why;
+  std::optional<Eigen::Vector3d> up = imu_->upInFirstCamera(window, camera_frame, &why);
+  if (!up) {
+    ROS_WARN_NAMED(log_name_, "use_imu: %s; the map is levelled from the images instead",
+                   why.c_str());
+  }
+  return up;
+}
+
+std::string WindowPublisher::anchorMap(const carve::stream::WindowResult& window,
+                                       const std::string& camera_frame) {
   const bool was_anchored = anchor_.anchored();
+  if (was_anchored && !window.first_in_chain) return "";
   std::optional<Eigen::Isometry3d> T_odom_camera;
-  if (anchor_.mode() == carve::stream::MapAlignment::kOdom && tf_buffer_ &&
-      !window.frames.empty() && (window.first_in_chain || !was_anchored)) {
+  if (anchor_.mode() == carve::stream::MapAlignment::kOdom && tf_buffer_) {
     ros::Time stamp;
     stamp.fromNSec(static_cast<std::uint64_t>(window.frames.front().stamp_ns));
     try {
@@ -62,16 +74,20 @@ void WindowPublisher::anchorMap(const carve::stream::WindowResult& window,
                      config_.odom_frame.c_str(), camera_frame.c_str(), e.what());
     }
   }
-  anchor_.observe(window, T_odom_camera);
-  if (!was_anchored && anchor_.anchored()) {
-    const Eigen::Vector3d up = anchor_.T_map_chain().linear().transpose().col(2);
-    ROS_INFO_NAMED(log_name_,
-                   "map frame '%s' fixed (%s): up in the pipeline's frame = (%.3f, %.3f, "
-                   "%.3f), %d horizontal-surface normals agree",
-                   config_.map_frame.c_str(),
-                   carve::stream::mapAlignmentName(anchor_.mode()).c_str(), up.x(), up.y(), up.z(),
-                   anchor_.supportingNormals());
-  }
+  anchor_.observe(window, T_odom_camera, imuUp(window, camera_frame));
+  if (!anchor_.anchored()) return "";
+  // kOdom without odometry at the first frame falls back to gravity.
+  const bool levelled = anchor_.mode() == carve::stream::MapAlignment::kGravity ||
+                        (anchor_.mode() == carve::stream::MapAlignment::kOdom && !T_odom_camera);
+  const std::string source =
+      levelled ? anchor_.upSource() : carve::stream::mapAlignmentName(anchor_.mode());
+  const Eigen::Vector3d up = anchor_.T_map_chain().linear().transpose().col(2);
+  ROS_INFO_NAMED(log_name_,
+                 "map frame '%s' fixed (%s, up from %s): up in the pipeline's frame = (%.3f, "
+                 "%.3f, %.3f), %d horizontal-surface normals agree",
+                 config_.map_frame.c_str(), carve::stream::mapAlignmentName(anchor_.mode()).c_str(),
+                 source.c_str(), up.x(), up.y(), up.z(), anchor_.supportingNormals());
+  return source;
 }
 
 void WindowPublisher::publishTransform(const Eigen::Isometry3d& T_map_camera,
@@ -122,7 +138,10 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
   summary->alignment_ms = window.alignment_ms;
   summary->output_ms = window.output_ms;
 
-  if (!window.frames.empty()) anchorMap(window, cameraFrame(window.frames.front()));
+  if (!window.frames.empty()) {
+    summary->map_up_source = anchorMap(window, cameraFrame(window.frames.front()));
+    summary->intrinsics_calibrated = window.frames.front().calibrated;
+  }
   const Eigen::Isometry3d T_map_chain = anchor_.T_map_chain();
   std::vector<geometry_msgs::PoseStamped> poses;
   poses.reserve(window.frames.size());
@@ -137,6 +156,8 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
     summary->fy.push_back(frame.camera.fy);
     summary->cx.push_back(frame.camera.cx);
     summary->cy.push_back(frame.camera.cy);
+    summary->focal_error.push_back(frame.focal_error);
+    summary->fov_x_estimated_deg.push_back(frame.camera_estimated.fovX() * 180.0 / M_PI);
     summary->width = frame.camera.width;
     summary->height = frame.camera.height;
     summary->header.stamp = pose.header.stamp;

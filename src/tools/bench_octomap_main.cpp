@@ -2,17 +2,26 @@
 // octomap_server algorithm) on a dataset with ground-truth depth and poses, in one run.
 //   carve_bench_octomap --dataset 7scenes:DIR [--frames 30] [--frame-step K] [--resolution 0.05]
 //                       [--max-range 4] [--threads 2] [--pixel-stride 1]
+// --publish: the map publisher instead (no dataset: a synthetic walk through random rooms grows
+// the map to --target-voxels); see runPublishBench below.
 // Human lines on stderr; the last stdout line is one JSON object.
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdio>
+#include <ctime>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <map>
+#include <mutex>
+#include <random>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <octomap/OcTree.h>
@@ -20,10 +29,16 @@
 
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/dataset/dataset.h"
+#include "carve_ros/core/mapping/ground_level.h"
+#include "carve_ros/core/mapping/incremental_map_renderer.h"
 #include "carve_ros/core/mapping/map_agreement.h"
+#include "carve_ros/core/mapping/map_serialization.h"
+#include "carve_ros/core/mapping/map_stats.h"
+#include "carve_ros/core/mapping/occupied_voxels.h"
 #include "carve_ros/core/mapping/octomap_integrator.h"
 #include "carve_ros/core/mapping/octomap_mapper.h"
 #include "carve_ros/core/mapping/point_cloud.h"
+#include "carve_ros/core/mapping/projected_map.h"
 
 namespace {
 
@@ -53,7 +68,8 @@ struct Options {
 
 void usage() {
   std::cerr << "usage: carve_bench_octomap --dataset 7scenes:DIR [--frames 30] [--frame-step K]\n"
-               "         [--resolution 0.05] [--max-range 4] [--threads 2] [--pixel-stride 1]\n";
+               "         [--resolution 0.05] [--max-range 4] [--threads 2] [--pixel-stride 1]\n"
+               "       carve_bench_octomap --publish [--help for its options]\n";
 }
 
 Options parse(int argc, char** argv) {
@@ -298,10 +314,410 @@ int run(const Options& o) {
   return 0;
 }
 
+// ---- --publish: the map publisher's cost as the map grows ----------------------------------
+
+struct PublishOptions {
+  double target_voxels = 1e6;
+  double resolution_m = 0.05;
+  double max_range_m = 4.0;
+  int threads = 2;
+  int width = 320, height = 240;  // synthetic depth image (a 640x480 camera at stride 2)
+  int publish_every = 10;         // scans per publish cycle (10 Hz clouds, 1 Hz publishing)
+  double step_m = 0.1;            // camera motion per scan
+  unsigned seed = 1;
+  int max_scans = 3000;
+};
+
+void publishUsage() {
+  std::cerr << "usage: carve_bench_octomap --publish [--target-voxels 1e6] [--resolution 0.05]\n"
+               "         [--max-range 4] [--threads 2] [--width 320] [--height 240]\n"
+               "         [--publish-every 10] [--step 0.1] [--seed 1]\n";
+}
+
+PublishOptions parsePublish(int argc, char** argv) {
+  PublishOptions o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw carve::Error("option " + arg + " needs a value");
+      return argv[++i];
+    };
+    if (arg == "--publish") continue;
+    if (arg == "--target-voxels")
+      o.target_voxels = std::stod(value());
+    else if (arg == "--resolution")
+      o.resolution_m = std::stod(value());
+    else if (arg == "--max-range")
+      o.max_range_m = std::stod(value());
+    else if (arg == "--threads")
+      o.threads = std::stoi(value());
+    else if (arg == "--width")
+      o.width = std::stoi(value());
+    else if (arg == "--height")
+      o.height = std::stoi(value());
+    else if (arg == "--publish-every")
+      o.publish_every = std::stoi(value());
+    else if (arg == "--step")
+      o.step_m = std::stod(value());
+    else if (arg == "--seed")
+      o.seed = static_cast<unsigned>(std::stoul(value()));
+    else if (arg == "-h" || arg == "--help") {
+      publishUsage();
+      std::exit(0);
+    } else {
+      throw carve::Error("--publish: unknown option '" + arg + "'");
+    }
+  }
+  if (!(o.target_voxels >= 1e5)) throw carve::Error("--target-voxels must be >= 1e5");
+  if (o.width < 8 || o.height < 8) throw carve::Error("--width / --height must be >= 8");
+  if (o.publish_every < 1) throw carve::Error("--publish-every must be >= 1");
+  if (!(o.step_m > 0.0)) throw carve::Error("--step must be > 0");
+  return o;
+}
+
+// A row of rooms along +x, each of random length and width, joined by doors at y = 0, with a
+// floor and a ceiling: axis-aligned rectangles, rendered exactly by ray casting. Offsets keep
+// surfaces off voxel borders.
+class RandomRooms {
+ public:
+  RandomRooms(unsigned seed, double length_m) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> room_length(3.0, 5.0), half_width(1.5, 2.5);
+    double x = -1.01;
+    wall(0, x, -3.0, 3.0, floor_z_, ceiling_z_);  // the back wall
+    while (x < length_m) {
+      const double x1 = x + room_length(rng);
+      const double h = half_width(rng) + 0.01;
+      wall(1, -h, x, x1, floor_z_, ceiling_z_);
+      wall(1, h, x, x1, floor_z_, ceiling_z_);
+      wall(2, floor_z_, x, x1, -h, h);
+      wall(2, ceiling_z_, x, x1, -h, h);
+      // The cross wall to the next room, with a 1 m door.
+      wall(0, x1, -3.0, -0.5, floor_z_, ceiling_z_);
+      wall(0, x1, 0.5, 3.0, floor_z_, ceiling_z_);
+      wall(0, x1, -0.5, 0.5, 2.1, ceiling_z_);
+      x = x1;
+    }
+  }
+
+  // Points (camera frame) of a pinhole camera T_W_C: first hit along each pixel's ray.
+  PointCloud render(const Eigen::Isometry3d& T_W_C, int width, int height) const {
+    PointCloud cloud_C;
+    cloud_C.reserve(static_cast<std::size_t>(width) * height);
+    const double f = 0.8 * width;  // ~64 degrees horizontal field of view
+    const Eigen::Vector3d o = T_W_C.translation();
+    for (int v = 0; v < height; ++v) {
+      for (int u = 0; u < width; ++u) {
+        const Eigen::Vector3d ray_C((u + 0.5 - 0.5 * width) / f, (v + 0.5 - 0.5 * height) / f, 1.0);
+        const Eigen::Vector3d d = T_W_C.linear() * ray_C;
+        double t = std::numeric_limits<double>::infinity();
+        for (const Rect& r : rects_) {
+          if (std::abs(d[r.axis]) < 1e-12) continue;
+          const double s = (r.at - o[r.axis]) / d[r.axis];
+          if (!(s > 1e-6 && s < t)) continue;
+          const Eigen::Vector3d p = o + s * d;
+          const int a = (r.axis + 1) % 3, b = (r.axis + 2) % 3;
+          if (p[a] < r.lo[0] || p[a] > r.hi[0] || p[b] < r.lo[1] || p[b] > r.hi[1]) continue;
+          t = s;
+        }
+        if (std::isfinite(t)) cloud_C.points.push_back((ray_C * t).cast<float>());
+      }
+    }
+    return cloud_C;
+  }
+
+ private:
+  struct Rect {
+    int axis;             // the normal's axis
+    double at;            // plane coordinate
+    double lo[2], hi[2];  // extent along axes (axis+1)%3 and (axis+2)%3
+  };
+  // A rectangle normal to `axis` at `at`, spanning [a0, a1] and [b0, b1] along the two other axes
+  // in x, y, z order.
+  void wall(int axis, double at, double a0, double a1, double b0, double b1) {
+    Rect r{axis, at, {0, 0}, {0, 0}};
+    // The other axes in x, y, z order, mapped to (axis+1)%3, (axis+2)%3.
+    const int first = axis == 0 ? 1 : 0, second = axis == 2 ? 1 : 2;
+    const double lo_first = a0, hi_first = a1, lo_second = b0, hi_second = b1;
+    const int a = (axis + 1) % 3;
+    r.lo[a == first ? 0 : 1] = lo_first;
+    r.hi[a == first ? 0 : 1] = hi_first;
+    r.lo[a == second ? 0 : 1] = lo_second;
+    r.hi[a == second ? 0 : 1] = hi_second;
+    rects_.push_back(r);
+  }
+
+  double floor_z_ = 0.01, ceiling_z_ = 2.51;
+  std::vector<Rect> rects_;
+};
+
+Eigen::Isometry3d cameraAt(double x, double yaw, double pitch, double z) {
+  const Eigen::Vector3d forward(std::cos(yaw) * std::cos(pitch), std::sin(yaw) * std::cos(pitch),
+                                std::sin(pitch));
+  const Eigen::Vector3d cz = forward.normalized();
+  const Eigen::Vector3d cx = cz.cross(Eigen::Vector3d::UnitZ()).normalized();
+  const Eigen::Vector3d cy = cz.cross(cx);
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear().col(0) = cx;
+  T.linear().col(1) = cy;
+  T.linear().col(2) = cz;
+  T.translation() = Eigen::Vector3d(x, 0.0, z);
+  return T;
+}
+
+// One full republish as octomap_server does it (and as MapPublisher did before the renderer),
+// timed part by part on the map as it is.
+struct FullRepublish {
+  double binary_s = 0.0, full_s = 0.0, centers_s = 0.0, ground_s = 0.0, grid_s = 0.0, stats_s = 0.0;
+  double serverStyle() const { return binary_s + full_s + centers_s; }
+  double previousPublisher() const { return serverStyle() + ground_s + grid_s + stats_s; }
+};
+
+FullRepublish fullRepublish(const octomap::AbstractOccupancyOcTree& tree) {
+  FullRepublish r;
+  auto start = Clock::now();
+  const auto binary = carve::mapping::serializeBinary(tree);
+  r.binary_s = secondsSince(start);
+  start = Clock::now();
+  const auto full = carve::mapping::serializeFull(tree);
+  r.full_s = secondsSince(start);
+  start = Clock::now();
+  const auto voxels = carve::mapping::collectOccupiedVoxels(tree);
+  const auto centers = voxels.allCenters();  // octomap_point_cloud_centers
+  r.centers_s = secondsSince(start);
+  start = Clock::now();
+  carve::mapping::ProjectionConfig projection;
+  projection.ground_z_m = carve::mapping::estimateGroundLevel(tree);
+  r.ground_s = secondsSince(start);
+  start = Clock::now();
+  const auto grid = carve::mapping::projectMap(tree, projection);
+  r.grid_s = secondsSince(start);
+  start = Clock::now();
+  const auto stats = carve::mapping::computeMapStats(tree);
+  r.stats_s = secondsSince(start);
+  if (binary.data.empty() || full.data.empty() || stats.known_voxels == 0 || grid.empty() ||
+      centers.empty()) {
+    throw carve::Error("full republish of an empty map");
+  }
+  return r;
+}
+
+// CPU time of the calling thread: a publish cycle's cost without the time it was preempted by
+// the inserting threads on a busy machine.
+double threadCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return t.tv_sec + 1e-9 * t.tv_nsec;
+}
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[static_cast<std::size_t>(std::min<double>(v.size() - 1, q * (v.size() - 1) + 0.5))];
+}
+
+int runPublishBench(int argc, char** argv) {
+  const PublishOptions o = parsePublish(argc, argv);
+  const std::string load_before = loadAverage();
+  // Free space fills about (cross-section / voxel^2) voxels per voxel of corridor: plan enough
+  // rooms for twice the target.
+  const double length_m = 2.0 * o.target_voxels * std::pow(o.resolution_m, 3) / (4.0 * 2.5) + 10.0;
+  const RandomRooms rooms(o.seed, length_m);
+
+  carve::mapping::OctomapMapper::Config mapper_config;
+  mapper_config.integrator.resolution_m = o.resolution_m;
+  mapper_config.integrator.max_range_m = o.max_range_m;
+  mapper_config.integrator.num_threads = o.threads;
+  mapper_config.store.max_bytes = 64u << 20;
+  carve::mapping::OctomapMapper mapper(mapper_config);
+  carve::mapping::IncrementalMapRenderer renderer(carve::mapping::IncrementalMapRenderer::Config{});
+
+  const std::vector<double> checkpoints = {1e5, 5e5, o.target_voxels};
+  struct Checkpoint {
+    std::size_t voxels = 0, scans = 0, blocks = 0, blocks_rendered = 0;
+    int slices = 0;
+    double new_s = 0.0, new_locked_s = 0.0, new_longest_lock_s = 0.0, new_assemble_s = 0.0;
+    double new_cpu_s = 0.0;
+    double scratch_s = 0.0;  // the renderer from nothing (after a rebuild, a prune)
+    FullRepublish full;
+    double full_cpu_s = 0.0;  // the whole previous publisher's work, thread CPU time
+  };
+  std::vector<Checkpoint> reached;
+
+  // The publisher thread: one cycle per `publish_every` inserted scans, concurrent with them.
+  std::mutex m;
+  std::condition_variable cv;
+  std::uint64_t cycles_requested = 0;
+  bool done = false;
+  std::atomic<std::size_t> known_voxels{0};
+  std::atomic<int> baseline_epoch{0};  // odd while a full republish holds the map
+  std::vector<double> cycle_s, cycle_cpu_s, cycle_lock_s;
+  std::size_t next_checkpoint = 0;
+  std::atomic<std::size_t> scans_done{0};
+  std::thread publisher([&] {
+    std::uint64_t served = 0;
+    while (true) {
+      {
+        std::unique_lock<std::mutex> lock(m);
+        cv.wait(lock, [&] { return done || cycles_requested > served; });
+        if (done && cycles_requested == served) return;
+        served = cycles_requested;
+      }
+      const auto start = Clock::now();
+      const double cpu_start = threadCpuSeconds();
+      const auto u = renderer.update(mapper);
+      const double cpu_s = threadCpuSeconds() - cpu_start;
+      const double total_s = secondsSince(start);
+      if (!u.rendered) continue;
+      const auto& r = renderer.rendering();
+      cycle_s.push_back(total_s);
+      cycle_cpu_s.push_back(cpu_s);
+      cycle_lock_s.push_back(u.longest_slice_s);
+      known_voxels = r.stats.known_voxels;
+      if (next_checkpoint < checkpoints.size() &&
+          r.stats.known_voxels >= checkpoints[next_checkpoint]) {
+        Checkpoint c;
+        c.voxels = r.stats.known_voxels;
+        c.scans = scans_done;
+        c.blocks = u.blocks;
+        c.blocks_rendered = u.blocks_rendered;
+        c.slices = u.slices;
+        c.new_s = total_s;
+        c.new_cpu_s = cpu_s;
+        c.new_locked_s = u.locked_s;
+        c.new_longest_lock_s = u.longest_slice_s;
+        c.new_assemble_s = u.assemble_s;
+        // The baselines, on the same map (the inserts wait for them: counted apart).
+        baseline_epoch.fetch_add(1);
+        mapper.withMap([&](const carve::mapping::OctomapIntegrator& map) {
+          const double full_cpu_start = threadCpuSeconds();
+          c.full = fullRepublish(map.tree());
+          c.full_cpu_s = threadCpuSeconds() - full_cpu_start;
+          carve::mapping::IncrementalMapRenderer scratch(
+              carve::mapping::IncrementalMapRenderer::Config{});
+          carve::mapping::MapChanges all;
+          all.full = true;
+          const auto scratch_start = Clock::now();
+          scratch.update(map.tree(), all);
+          c.scratch_s = secondsSince(scratch_start);
+        });
+        baseline_epoch.fetch_add(1);
+        std::cerr << "at " << c.voxels << " voxels (" << c.scans << " scans, " << c.blocks
+                  << " blocks): publish cycle " << c.new_cpu_s * 1e3 << " ms CPU, " << c.new_s * 1e3
+                  << " ms wall (" << c.blocks_rendered << " blocks rendered in " << c.slices
+                  << " slices, longest lock " << c.new_longest_lock_s * 1e3
+                  << " ms), full republish " << c.full.serverStyle() * 1e3 << " ms (binary "
+                  << c.full.binary_s * 1e3 << ", full " << c.full.full_s * 1e3 << ", centres "
+                  << c.full.centers_s * 1e3 << "), previous publisher "
+                  << c.full.previousPublisher() * 1e3 << " ms (" << c.full_cpu_s * 1e3
+                  << " ms CPU), renderer from scratch " << c.scratch_s * 1e3 << " ms\n";
+        reached.push_back(c);
+        ++next_checkpoint;
+      }
+    }
+  });
+
+  double insert_s = 0.0, max_wait_s = 0.0, max_wait_baseline_s = 0.0;
+  std::size_t scans = 0, points = 0;
+  mapper.resetLockWaitStats();
+  for (; scans < static_cast<std::size_t>(o.max_scans); ++scans) {
+    if (next_checkpoint >= checkpoints.size()) break;  // read racily: only ends the loop late
+    const double x = scans * o.step_m;
+    const double yaw = 0.7 * std::sin(0.35 * scans);
+    const Eigen::Isometry3d T = cameraAt(x, yaw, -0.25 + 0.1 * std::sin(0.5 * scans), 1.3);
+    const PointCloud cloud_C = rooms.render(T, o.width, o.height);
+    points += cloud_C.size();
+    const int epoch_before = baseline_epoch.load();
+    const auto start = Clock::now();
+    mapper.insertKeyframe(static_cast<carve::mapping::KeyframeId>(scans), cloud_C, T);
+    insert_s += secondsSince(start);
+    const int epoch_after = baseline_epoch.load();
+    const double wait_s = mapper.lockWaitStats().last_wait_s;
+    if (epoch_before != epoch_after || (epoch_before & 1)) {
+      max_wait_baseline_s = std::max(max_wait_baseline_s, wait_s);
+    } else {
+      max_wait_s = std::max(max_wait_s, wait_s);
+    }
+    scans_done = scans + 1;
+    if ((scans + 1) % o.publish_every == 0) {
+      std::lock_guard<std::mutex> lock(m);
+      ++cycles_requested;
+      cv.notify_all();
+    }
+  }
+  {
+    std::lock_guard<std::mutex> lock(m);
+    done = true;
+    ++cycles_requested;
+    cv.notify_all();
+  }
+  publisher.join();
+  if (reached.size() < checkpoints.size()) {
+    throw carve::Error("the map reached " + std::to_string(known_voxels.load()) + " voxels in " +
+                       std::to_string(scans) + " scans, short of " +
+                       std::to_string(checkpoints.back()));
+  }
+  std::cerr << scans << " scans (" << points / std::max<std::size_t>(1, scans)
+            << " points each), insert " << insert_s * 1e3 / scans << " ms/scan; longest insert "
+            << "wait for the map lock: " << max_wait_s * 1e3 << " ms while the renderer published, "
+            << max_wait_baseline_s * 1e3 << " ms during a full republish; publish cycles p50 "
+            << percentile(cycle_cpu_s, 0.5) * 1e3 << " ms CPU (" << percentile(cycle_s, 0.5) * 1e3
+            << " ms wall), p95 " << percentile(cycle_cpu_s, 0.95) * 1e3
+            << " ms CPU, longest lock p95 " << percentile(cycle_lock_s, 0.95) * 1e3 << " ms\n";
+
+  nlohmann::json j;
+  j["mode"] = "publish";
+  j["resolution"] = o.resolution_m;
+  j["max_range"] = o.max_range_m;
+  j["threads"] = o.threads;
+  j["image"] = std::to_string(o.width) + "x" + std::to_string(o.height);
+  j["publish_every_scans"] = o.publish_every;
+  j["scans"] = scans;
+  j["insert_ms_per_scan"] = insert_s * 1e3 / scans;
+  j["max_insert_wait_ms"] = max_wait_s * 1e3;
+  j["max_insert_wait_full_republish_ms"] = max_wait_baseline_s * 1e3;
+  j["publish_cycles"] = cycle_s.size();
+  j["publish_cycle_p50_ms"] = percentile(cycle_s, 0.5) * 1e3;
+  j["publish_cycle_cpu_p50_ms"] = percentile(cycle_cpu_s, 0.5) * 1e3;
+  j["publish_cycle_cpu_p95_ms"] = percentile(cycle_cpu_s, 0.95) * 1e3;
+  j["publish_cycle_p95_ms"] = percentile(cycle_s, 0.95) * 1e3;
+  j["publish_longest_lock_max_ms"] =
+      cycle_lock_s.empty() ? 0.0
+                           : *std::max_element(cycle_lock_s.begin(), cycle_lock_s.end()) * 1e3;
+  for (const Checkpoint& c : reached) {
+    nlohmann::json p;
+    p["voxels"] = c.voxels;
+    p["scans"] = c.scans;
+    p["blocks"] = c.blocks;
+    p["blocks_rendered"] = c.blocks_rendered;
+    p["slices"] = c.slices;
+    p["new_ms"] = c.new_s * 1e3;
+    p["new_cpu_ms"] = c.new_cpu_s * 1e3;
+    p["new_locked_ms"] = c.new_locked_s * 1e3;
+    p["new_longest_lock_ms"] = c.new_longest_lock_s * 1e3;
+    p["new_assemble_ms"] = c.new_assemble_s * 1e3;
+    p["renderer_from_scratch_ms"] = c.scratch_s * 1e3;
+    p["full_republish_ms"] = c.full.serverStyle() * 1e3;
+    p["full_binary_ms"] = c.full.binary_s * 1e3;
+    p["full_full_ms"] = c.full.full_s * 1e3;
+    p["full_centers_ms"] = c.full.centers_s * 1e3;
+    p["previous_publisher_ms"] = c.full.previousPublisher() * 1e3;
+    p["previous_publisher_cpu_ms"] = c.full_cpu_s * 1e3;
+    j["checkpoints"].push_back(p);
+  }
+  j["load_before"] = load_before;
+  j["load_after"] = loadAverage();
+  std::cout << j.dump() << std::endl;
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   try {
+    for (int i = 1; i < argc; ++i) {
+      if (std::string(argv[i]) == "--publish") return runPublishBench(argc, argv);
+    }
     return run(parse(argc, argv));
   } catch (const std::exception& e) {
     std::cerr << "carve_bench_octomap: " << e.what() << "\n";

@@ -1,7 +1,8 @@
 // carve_offline: the whole pipeline without a ROS master on a dataset, with any engine.
 //   scripts/carve offline --dataset SPEC [--engine groundtruth|tiny|network] --out OUT [...]
 // Writes trajectory.tum (+ groundtruth.tum), depth/NNNNNN.png (16-bit mm), intrinsics.json,
-// cloud.ply, map.bt, report.json and overview.png. Ctrl-C stops early and still writes them.
+// cloud.ply, map.bt, report.json (ATE, Chamfer, depth abs-rel, intrinsics mode and focal error)
+// and overview.png. Ctrl-C stops early and still writes them.
 
 #include <csignal>
 #include <cstdlib>
@@ -26,13 +27,23 @@ void usage(std::ostream& out) {
   --engine E          groundtruth (dataset depth + poses) | tiny (the parity fixture's network) |
                       network (--weights) [default: groundtruth when the dataset has ground truth]
   --weights W --config C --key-mapping M --device cpu|cuda --dtype fp32|bf16|fp16 --threads N
-  --corrupt STR       groundtruth engine corruption, e.g. depth=0.02,trans=0.01,rot=0.5,fov=0.03,seed=1
+  --corrupt STR       groundtruth engine corruption, e.g. depth=0.02,trans=0.01,rot=0.5,fov=0.03,seed=1;
+                      keys depth trans rot fov holes lowconf outliers drift_rot drift_scale seed
+                      sim3 (README, `~corrupt`)
   --window N --overlap K           window size and shared frames [16 / 4]
   --keyframe-disparity PX          keyframe gate (px at 518 width; 0 = every frame) [0]
   --align METHOD                   window alignment (see README) [median_scale_points]
   --scale-mode none|fixed|metric_depth|external_trajectory  [none; the last two use the dataset's ground truth]
   --fixed-scale X
   --map-alignment gravity|camera   map frame: z up at the first camera, or its optical frame [gravity]
+  --intrinsics estimated|calibrated|auto
+                      the network's own camera, or the dataset's intrinsics as each frame's
+                      calibration (calibrated: a frame without them rejects its window; auto:
+                      calibrated where the dataset has them) [estimated]
+  --calibrated-depth keep_depth|focal_ratio
+                      how a calibrated prediction is re-expressed: keep the network's depth and
+                      rescale its points' x/y, or scale depth by f_calibrated / f_network
+                      [keep_depth]
   --frames A:B        only frames A (inclusive) to B (exclusive)
   --resolution M      OctoMap voxel size in metres [0.05]   --max-range M  [4.0]
   --octomap FILE      where to write the map [OUT/map.bt]   --no-map  skip the OctoMap
@@ -87,6 +98,10 @@ int main(int argc, char** argv) {
         options.scale_mode = value();
       else if (arg == "--map-alignment")
         options.map_alignment = value();
+      else if (arg == "--intrinsics")
+        options.intrinsics = value();
+      else if (arg == "--calibrated-depth")
+        options.calibrated_depth = value();
       else if (arg == "--fixed-scale")
         options.fixed_scale = std::stod(value());
       else if (arg == "--frames")

@@ -12,6 +12,8 @@
 #include <map>
 #include <memory>
 #include <sstream>
+#include <tuple>
+#include <utility>
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -24,6 +26,7 @@
 #include "carve_ros/core/eval/point_cloud.h"
 #include "carve_ros/core/eval/trajectory.h"
 #include "carve_ros/core/eval/trajectory_metrics.h"
+#include "carve_ros/core/eval/video_depth_metrics.h"
 #include "carve_ros/core/mapping/octomap_mapper.h"
 #include "carve_ros/core/mapping/point_cloud.h"
 #include "carve_ros/core/stream/engine_factory.h"
@@ -39,6 +42,7 @@ namespace {
 constexpr int kCloudStride = 4;  // pixels between cloud.ply samples
 constexpr int kMapStride = 2;    // pixels between map samples
 constexpr std::size_t kStripFrames = 4;
+constexpr int kDepthEvalStride = 4;  // pixels between depth-metric samples (bounded memory)
 
 // The parity fixture's network ("tiny"): ../shared beside the checkout, or $CARVE_SHARED_DIR.
 fs::path tinyFixtureDir() {
@@ -73,6 +77,16 @@ cv::Mat depthToMillimetres(const cv::Mat& depth_m) {
   cv::Mat mm;
   depth.convertTo(mm, CV_16UC1, 1000.0);  // saturates beyond 65.535 m
   return mm;
+}
+
+// Every stride-th pixel (nearest), for the depth metrics.
+cv::Mat subsample(const cv::Mat& depth, int stride) {
+  cv::Mat out((depth.rows + stride - 1) / stride, (depth.cols + stride - 1) / stride, depth.type());
+  for (int v = 0; v < out.rows; ++v) {
+    for (int u = 0; u < out.cols; ++u)
+      out.at<float>(v, u) = depth.at<float>(v * stride, u * stride);
+  }
+  return out;
 }
 
 // Points of a depth map in the world frame (stride-th pixels), coloured from rgb when given.
@@ -147,41 +161,103 @@ json windowJson(const stream::WindowResult& w) {
 
 }  // namespace
 
+// One run's open inputs: the dataset and its frame range, the engine, the pipeline, the map.
+struct OfflineRunner::Session {
+  std::unique_ptr<dataset::Dataset> dataset;
+  std::size_t begin = 0, end = 0;
+  fs::path out;
+  std::string engine_label;
+  std::unique_ptr<stream::WindowEngine> engine;
+  stream::PipelineConfig config;
+  bool use_calibration = false;  // the dataset's intrinsics become each frame's calibration
+  std::unique_ptr<stream::Pipeline> pipeline;
+  std::unique_ptr<mapping::OctomapMapper> mapper;
+};
+
+// What the streaming loop gathers from the windows, in the map frame the nodelet would publish.
+struct OfflineRunner::Results {
+  eval::Trajectory estimated, ground_truth;
+  eval::PointCloud cloud, gt_cloud;
+  json intrinsics = json::array(), gt_intrinsics = json::array(), windows = json::array();
+  std::vector<eval::OverviewFrame> strip;
+  std::size_t strip_every = 1;
+  std::size_t outputs = 0, windows_total = 0, windows_rejected = 0;
+  double inference_ms = 0.0, alignment_ms = 0.0;
+  bool gt_depth_written = false;
+  std::vector<cv::Mat> eval_gt_depth, eval_depth;  // subsampled, for the depth metrics
+  std::size_t calibrated_outputs = 0;
+  double focal_error_sum = 0.0, focal_error_max = 0.0;
+  bool stopped_early = false;
+  double total_s = 0.0;
+};
+
+// The trajectory evaluation and what the overview draws (in the ground truth's frame when
+// there is one).
+struct OfflineRunner::Evaluation {
+  std::vector<Eigen::Isometry3d> est_poses, gt_poses;
+  std::vector<Eigen::Vector3f> overview_points;
+  std::vector<std::string> lines;
+};
+
 OfflineRunner::OfflineRunner(const OfflineOptions& options) : options_(options) {}
 
 OfflineSummary OfflineRunner::run(const std::function<bool()>& interrupted) {
-  const auto dataset = dataset::openDataset(options_.dataset);
-  const auto [begin, end] = parseRange(options_.frames, dataset->size());
-  const fs::path out = options_.out;
-  fs::create_directories(out);
-  if (options_.write_depth) {
-    fs::create_directories(out / "depth");
-  }
+  Session session = open();
+  Results results = streamFrames(session, interrupted);
+  const json map_json = writeFiles(session, results);
+  return report(session, results, map_json);
+}
 
-  // Engine.
+OfflineRunner::Session OfflineRunner::open() const {
+  Session s;
+  s.dataset = dataset::openDataset(options_.dataset);
+  std::tie(s.begin, s.end) = parseRange(options_.frames, s.dataset->size());
+  s.out = options_.out;
+  fs::create_directories(s.out);
+  if (options_.write_depth) {
+    fs::create_directories(s.out / "depth");
+  }
+  s.engine = openEngine(*s.dataset, s.begin, &s.engine_label);
+  s.config = pipelineConfig();
+  s.use_calibration = s.config.intrinsics.mode != stream::IntrinsicsMode::kEstimated;
+  s.pipeline = std::make_unique<stream::Pipeline>(s.config, *s.engine);
+  if (options_.map) {
+    mapping::OctomapMapper::Config map_config;
+    map_config.integrator.resolution_m = options_.resolution_m;
+    map_config.integrator.max_range_m = options_.max_range_m;
+    s.mapper = std::make_unique<mapping::OctomapMapper>(map_config);
+  }
+  return s;
+}
+
+std::unique_ptr<stream::WindowEngine> OfflineRunner::openEngine(const dataset::Dataset& dataset,
+                                                                std::size_t begin,
+                                                                std::string* label) const {
   stream::EngineSpec spec = options_.spec;
   spec.useWholeProcess();  // the CLI owns its process: every core, tuned allocator
   spec.kind = options_.engine;
   if (spec.kind.empty()) {
-    const Frame first = dataset->frame(begin);
+    const Frame first = dataset.frame(begin);
     const bool has_gt = !first.ground_truth.depth_m.empty() && first.ground_truth.T_W_C &&
                         first.ground_truth.camera;
     if (!has_gt) {
-      throw Error(dataset->description() +
+      throw Error(dataset.description() +
                   " has no ground truth: choose --engine network --weights W (or tiny)");
     }
     spec.kind = "groundtruth";
   }
-  std::string engine_label = spec.kind;
+  *label = spec.kind;
   if (spec.kind == "tiny") {
     const fs::path dir = tinyFixtureDir();
     spec.kind = "network";
     spec.weights = (dir / "weights.safetensors").string();
     spec.config = (dir / "config.json").string();
-    engine_label = "tiny (random-weight parity fixture: geometry is meaningless)";
+    *label = "tiny (random-weight parity fixture: geometry is meaningless)";
   }
-  const auto engine = stream::makeWindowEngine(spec);
+  return stream::makeWindowEngine(spec);
+}
 
+stream::PipelineConfig OfflineRunner::pipelineConfig() const {
   stream::PipelineConfig config;
   config.windows.window_size = options_.window;
   config.windows.overlap = options_.overlap;
@@ -195,226 +271,292 @@ OfflineSummary OfflineRunner::run(const std::function<bool()>& interrupted) {
   }
   config.scale.fixed_scale = options_.fixed_scale;
   config.output.resolution = stream::DepthResolution::kOriginal;
-  stream::Pipeline pipeline(config, *engine);
+  config.intrinsics.mode = stream::intrinsicsModeFromName(options_.intrinsics);
+  if (!options_.calibrated_depth.empty())
+    config.intrinsics.depth = stream::calibratedDepthFromName(options_.calibrated_depth);
+  return config;
+}
 
-  std::unique_ptr<mapping::OctomapMapper> mapper;
-  if (options_.map) {
-    mapping::OctomapMapper::Config map_config;
-    map_config.integrator.resolution_m = options_.resolution_m;
-    map_config.integrator.max_range_m = options_.max_range_m;
-    mapper = std::make_unique<mapping::OctomapMapper>(map_config);
-  }
-
-  eval::Trajectory estimated, ground_truth;
-  eval::PointCloud cloud, gt_cloud;
-  json intrinsics = json::array(), gt_intrinsics = json::array(), windows = json::array();
-  std::vector<eval::OverviewFrame> strip;
-  const std::size_t strip_every = std::max<std::size_t>(1, (end - begin) / kStripFrames);
-  std::size_t outputs = 0, windows_total = 0, windows_rejected = 0;
-  double inference_ms = 0.0, alignment_ms = 0.0;
-  bool gt_depth_written = false;
-
-  // Trajectory, cloud and map in the map frame the nodelet would publish.
+OfflineRunner::Results OfflineRunner::streamFrames(Session& s,
+                                                   const std::function<bool()>& interrupted) const {
+  Results r;
+  r.strip_every = std::max<std::size_t>(1, (s.end - s.begin) / kStripFrames);
   stream::MapAnchor anchor(stream::mapAlignmentFromName(options_.map_alignment));
-  auto handle = [&](const std::vector<stream::WindowResult>& results) {
-    for (const auto& w : results) {
-      anchor.observe(w);
-      const Eigen::Isometry3d T_map_chain = anchor.T_map_chain();
-      ++windows_total;
-      windows_rejected += w.rejected ? 1 : 0;
-      inference_ms += w.inference_ms;
-      alignment_ms += w.alignment_ms + w.output_ms;
-      windows.push_back(windowJson(w));
-      for (const auto& f : w.frames) {
-        ++outputs;
-        const double stamp_s = f.stamp_ns * 1e-9;
-        const Eigen::Isometry3d T_map_C = T_map_chain * f.T_W_C;
-        estimated.push_back({stamp_s, T_map_C});
-        const geometry::PinholeCamera& cam = f.camera_original;
-        intrinsics.push_back({{"index", f.index},
-                              {"name", f.name},
-                              {"stamp", stamp_s},
-                              {"fx", cam.fx},
-                              {"fy", cam.fy},
-                              {"cx", cam.cx},
-                              {"cy", cam.cy},
-                              {"width", cam.width},
-                              {"height", cam.height},
-                              {"fov_x_deg", cam.fovX() * 180.0 / M_PI},
-                              {"fov_y_deg", cam.fovY() * 180.0 / M_PI},
-                              {"scale_mode", stream::scaleModeName(f.scale.mode)},
-                              {"metric", f.scale.metric}});
-        char name[32];
-        std::snprintf(name, sizeof(name), "%06lld.png", static_cast<long long>(f.index));
-        if (options_.write_depth)
-          cv::imwrite((out / "depth" / name).string(), depthToMillimetres(f.depth));
-        appendWorldPoints(f.depth, f.camera, f.rgb, T_map_C, kCloudStride, &cloud);
-        if (mapper) {
-          mapping::PointCloud cloud_C =
-              mapping::depthToPointCloud(f.depth, f.camera, f.rgb, kMapStride);
-          mapper->insertKeyframe(f.keyframe_id, cloud_C, T_map_C);
-        }
-        if (f.index >= 0 && static_cast<std::size_t>(f.index) % strip_every == 0 &&
-            strip.size() < kStripFrames) {
-          strip.push_back({f.rgb, f.depth, f.confidence, "frame " + std::to_string(f.index)});
-        }
-        // Ground truth for the same frame, on the same pixel grid as the prediction.
-        const Frame source = dataset->frame(static_cast<std::size_t>(f.index));
-        const auto& gt = source.ground_truth;
-        if (gt.T_W_C) ground_truth.push_back({stamp_s, *gt.T_W_C});
-        if (gt.camera) {
-          gt_intrinsics.push_back({{"index", f.index},
-                                   {"name", f.name},
-                                   {"fx", gt.camera->fx},
-                                   {"fy", gt.camera->fy},
-                                   {"width", source.rgb.cols},
-                                   {"height", source.rgb.rows}});
-        }
-        if (!gt.depth_m.empty() && gt.T_W_C && gt.camera) {
-          cv::Mat gt_depth;
-          cv::resize(gt.depth_m, gt_depth, f.depth.size(), 0, 0, cv::INTER_NEAREST);
-          geometry::PinholeCamera gt_cam = gt.camera->scaled(
-              static_cast<double>(f.depth.cols) / source.rgb.cols,
-              static_cast<double>(f.depth.rows) / source.rgb.rows, f.depth.cols, f.depth.rows);
-          appendWorldPoints(gt_depth, gt_cam, cv::Mat(), *gt.T_W_C, kCloudStride, &gt_cloud);
-          if (options_.write_depth) {
-            fs::create_directories(out / "gt_depth");
-            cv::imwrite((out / "gt_depth" / name).string(), depthToMillimetres(gt_depth));
-            gt_depth_written = true;
-          }
-        }
-      }
-    }
-  };
-
-  Progress progress(end - begin, options_.progress);
-  bool stopped_early = false;
-  for (std::size_t i = begin; i < end; ++i) {
+  Progress progress(s.end - s.begin, options_.progress);
+  for (std::size_t i = s.begin; i < s.end; ++i) {
     if (interrupted()) {
-      stopped_early = true;
+      r.stopped_early = true;
       std::cerr << "\n[carve offline] interrupted: writing what is done so far\n";
       break;
     }
-    handle(pipeline.push(dataset->frame(i)));
-    progress.update(i + 1 - begin, pipeline.stats().keyframes, windows_total);
+    Frame frame = s.dataset->frame(i);
+    if (s.use_calibration) frame.calibration = frame.ground_truth.camera;
+    collectWindows(s.pipeline->push(std::move(frame)), s, &anchor, &r);
+    progress.update(i + 1 - s.begin, s.pipeline->stats().keyframes, r.windows_total);
   }
-  handle(pipeline.flush());
-  const double total_s = progress.seconds();
+  collectWindows(s.pipeline->flush(), s, &anchor, &r);
+  r.total_s = progress.seconds();
+  return r;
+}
 
-  // Files.
-  eval::writeTumTrajectory(out / "trajectory.tum", estimated);
-  if (!ground_truth.empty()) eval::writeTumTrajectory(out / "groundtruth.tum", ground_truth);
-  std::ofstream(out / "intrinsics.json") << intrinsics.dump(1) << "\n";
-  if (!gt_intrinsics.empty())
-    std::ofstream(out / "intrinsics_gt.json") << gt_intrinsics.dump(1) << "\n";
-  if (!cloud.points.empty()) eval::writePly(out / "cloud.ply", cloud);
-  if (!gt_cloud.points.empty()) eval::writePly(out / "gt_cloud.ply", gt_cloud);
-  const fs::path map_path = options_.octomap.empty() ? out / "map.bt" : fs::path(options_.octomap);
+void OfflineRunner::collectWindows(const std::vector<stream::WindowResult>& windows, Session& s,
+                                   stream::MapAnchor* anchor, Results* r) const {
+  for (const auto& w : windows) {
+    anchor->observe(w);
+    const Eigen::Isometry3d T_map_chain = anchor->T_map_chain();
+    ++r->windows_total;
+    r->windows_rejected += w.rejected ? 1 : 0;
+    r->inference_ms += w.inference_ms;
+    r->alignment_ms += w.alignment_ms + w.output_ms;
+    r->windows.push_back(windowJson(w));
+    for (const auto& f : w.frames) collectFrame(f, T_map_chain * f.T_W_C, s, r);
+  }
+}
+
+void OfflineRunner::collectFrame(const stream::FrameOutput& f, const Eigen::Isometry3d& T_map_C,
+                                 Session& s, Results* r) const {
+  ++r->outputs;
+  if (f.calibrated) {
+    ++r->calibrated_outputs;
+    r->focal_error_sum += std::abs(f.focal_error);
+    r->focal_error_max = std::max(r->focal_error_max, std::abs(f.focal_error));
+  }
+  const double stamp_s = f.stamp_ns * 1e-9;
+  r->estimated.push_back({stamp_s, T_map_C});
+  const geometry::PinholeCamera& cam = f.camera_original;
+  r->intrinsics.push_back({{"index", f.index},
+                           {"name", f.name},
+                           {"stamp", stamp_s},
+                           {"fx", cam.fx},
+                           {"fy", cam.fy},
+                           {"cx", cam.cx},
+                           {"cy", cam.cy},
+                           {"width", cam.width},
+                           {"height", cam.height},
+                           {"fov_x_deg", cam.fovX() * 180.0 / M_PI},
+                           {"fov_y_deg", cam.fovY() * 180.0 / M_PI},
+                           {"calibrated", f.calibrated},
+                           {"focal_error", f.focal_error},
+                           {"scale_mode", stream::scaleModeName(f.scale.mode)},
+                           {"metric", f.scale.metric}});
+  char name[32];
+  std::snprintf(name, sizeof(name), "%06lld.png", static_cast<long long>(f.index));
+  if (options_.write_depth)
+    cv::imwrite((s.out / "depth" / name).string(), depthToMillimetres(f.depth));
+  appendWorldPoints(f.depth, f.camera, f.rgb, T_map_C, kCloudStride, &r->cloud);
+  if (s.mapper) {
+    mapping::PointCloud cloud_C = mapping::depthToPointCloud(f.depth, f.camera, f.rgb, kMapStride);
+    s.mapper->insertKeyframe(f.keyframe_id, cloud_C, T_map_C);
+  }
+  if (f.index >= 0 && static_cast<std::size_t>(f.index) % r->strip_every == 0 &&
+      r->strip.size() < kStripFrames) {
+    r->strip.push_back({f.rgb, f.depth, f.confidence, "frame " + std::to_string(f.index)});
+  }
+  collectGroundTruth(f, stamp_s, name, s, r);
+}
+
+void OfflineRunner::collectGroundTruth(const stream::FrameOutput& f, double stamp_s,
+                                       const std::string& depth_name, Session& s,
+                                       Results* r) const {
+  // Ground truth for the same frame, on the same pixel grid as the prediction.
+  const Frame source = s.dataset->frame(static_cast<std::size_t>(f.index));
+  const auto& gt = source.ground_truth;
+  if (gt.T_W_C) r->ground_truth.push_back({stamp_s, *gt.T_W_C});
+  if (gt.camera) {
+    r->gt_intrinsics.push_back({{"index", f.index},
+                                {"name", f.name},
+                                {"fx", gt.camera->fx},
+                                {"fy", gt.camera->fy},
+                                {"width", source.rgb.cols},
+                                {"height", source.rgb.rows}});
+  }
+  if (gt.depth_m.empty() || !gt.T_W_C || !gt.camera) return;
+  cv::Mat gt_depth;
+  cv::resize(gt.depth_m, gt_depth, f.depth.size(), 0, 0, cv::INTER_NEAREST);
+  geometry::PinholeCamera gt_cam = gt.camera->scaled(
+      static_cast<double>(f.depth.cols) / source.rgb.cols,
+      static_cast<double>(f.depth.rows) / source.rgb.rows, f.depth.cols, f.depth.rows);
+  appendWorldPoints(gt_depth, gt_cam, cv::Mat(), *gt.T_W_C, kCloudStride, &r->gt_cloud);
+  r->eval_gt_depth.push_back(subsample(gt_depth, kDepthEvalStride));
+  r->eval_depth.push_back(subsample(f.depth, kDepthEvalStride));
+  if (options_.write_depth) {
+    fs::create_directories(s.out / "gt_depth");
+    cv::imwrite((s.out / "gt_depth" / depth_name).string(), depthToMillimetres(gt_depth));
+    r->gt_depth_written = true;
+  }
+}
+
+json OfflineRunner::writeFiles(Session& s, const Results& r) const {
+  eval::writeTumTrajectory(s.out / "trajectory.tum", r.estimated);
+  if (!r.ground_truth.empty()) eval::writeTumTrajectory(s.out / "groundtruth.tum", r.ground_truth);
+  std::ofstream(s.out / "intrinsics.json") << r.intrinsics.dump(1) << "\n";
+  if (!r.gt_intrinsics.empty())
+    std::ofstream(s.out / "intrinsics_gt.json") << r.gt_intrinsics.dump(1) << "\n";
+  if (!r.cloud.points.empty()) eval::writePly(s.out / "cloud.ply", r.cloud);
+  if (!r.gt_cloud.points.empty()) eval::writePly(s.out / "gt_cloud.ply", r.gt_cloud);
   json map_json;
-  if (mapper && outputs > 0) {
-    mapper->save(map_path.string());
-    const auto stats = mapper->stats();
+  if (s.mapper && r.outputs > 0) {
+    const fs::path map_path = mapPath(s);
+    s.mapper->save(map_path.string());
+    const auto stats = s.mapper->stats();
     map_json = {{"file", map_path.string()},
                 {"resolution", options_.resolution_m},
                 {"known_voxels", stats.known_voxels},
                 {"occupied_voxels", stats.occupied_voxels},
                 {"memory_bytes", stats.memory_bytes}};
   }
+  return map_json;
+}
 
-  const stream::ScaleEstimate scale = pipeline.scale();
-  json report = {{"dataset", dataset->description()},
-                 {"engine", engine_label},
-                 {"frames", end - begin},
-                 {"frames_range", {begin, end}},
-                 {"stopped_early", stopped_early},
-                 {"keyframes", pipeline.stats().keyframes},
-                 {"outputs", outputs},
-                 {"windows", windows_total},
-                 {"windows_rejected", windows_rejected},
+fs::path OfflineRunner::mapPath(const Session& s) const {
+  return options_.octomap.empty() ? s.out / "map.bt" : fs::path(options_.octomap);
+}
+
+OfflineSummary OfflineRunner::report(const Session& s, const Results& r,
+                                     const json& map_json) const {
+  const stream::ScaleEstimate scale = s.pipeline->scale();
+  const std::size_t frames = s.end - s.begin;
+  const double focal_error_mean =
+      r.calibrated_outputs > 0 ? r.focal_error_sum / r.calibrated_outputs : 0.0;
+  json report = {{"dataset", s.dataset->description()},
+                 {"engine", s.engine_label},
+                 {"frames", frames},
+                 {"frames_range", {s.begin, s.end}},
+                 {"stopped_early", r.stopped_early},
+                 {"keyframes", s.pipeline->stats().keyframes},
+                 {"outputs", r.outputs},
+                 {"windows", r.windows_total},
+                 {"windows_rejected", r.windows_rejected},
                  {"window_size", options_.window},
                  {"overlap", options_.overlap},
                  {"scale_mode", stream::scaleModeName(scale.mode)},
                  {"scale", scale.scale},
                  {"scale_metric", scale.metric},
                  {"timings",
-                  {{"total_s", total_s},
-                   {"frames_per_s", (end - begin) / std::max(1e-9, total_s)},
-                   {"inference_ms_total", inference_ms},
-                   {"alignment_and_outputs_ms_total", alignment_ms}}},
-                 {"per_window", windows},
+                  {{"total_s", r.total_s},
+                   {"frames_per_s", frames / std::max(1e-9, r.total_s)},
+                   {"inference_ms_total", r.inference_ms},
+                   {"alignment_and_outputs_ms_total", r.alignment_ms}}},
+                 {"intrinsics",
+                  {{"mode", stream::intrinsicsModeName(s.config.intrinsics.mode)},
+                   {"calibrated_depth", stream::calibratedDepthName(s.config.intrinsics.depth)},
+                   {"calibrated_outputs", r.calibrated_outputs},
+                   {"focal_error_mean_abs", focal_error_mean},
+                   {"focal_error_max_abs", r.focal_error_max}}},
+                 {"per_window", r.windows},
                  {"map", map_json}};
 
   std::ostringstream text;
   text << std::fixed << std::setprecision(4);
-  text << "carve offline: " << dataset->description() << "\n"
-       << "  engine       : " << engine_label << "\n"
-       << "  frames       : " << (end - begin) << (stopped_early ? " (interrupted)" : "")
-       << ", keyframes " << pipeline.stats().keyframes << ", outputs " << outputs << "\n"
-       << "  windows      : " << windows_total << " (" << windows_rejected << " rejected), "
+  text << "carve offline: " << s.dataset->description() << "\n"
+       << "  engine       : " << s.engine_label << "\n"
+       << "  frames       : " << frames << (r.stopped_early ? " (interrupted)" : "")
+       << ", keyframes " << s.pipeline->stats().keyframes << ", outputs " << r.outputs << "\n"
+       << "  windows      : " << r.windows_total << " (" << r.windows_rejected << " rejected), "
        << options_.window << " frames / " << options_.overlap << " shared\n"
        << "  scale        : " << stream::scaleModeName(scale.mode)
-       << (scale.metric ? " (metric)" : " (not metric: window-normalised units)") << "\n";
-
-  std::vector<Eigen::Isometry3d> est_poses, gt_poses;
-  std::vector<Eigen::Vector3f> overview_points = cloud.points;
-  std::vector<std::string> lines;
-  if (ground_truth.size() >= 3 && estimated.size() >= 3) {
-    const eval::AteResult ate =
-        eval::computeAte(ground_truth, estimated, eval::TrajectoryAlignment::kSim3);
-    report["ate"] = {{"rmse", ate.rmse}, {"mean", ate.mean},   {"median", ate.median},
-                     {"max", ate.max},   {"scale", ate.scale}, {"pairs", ate.pairs},
-                     {"align", "sim3"}};
-    text << "  ATE (sim3)   : " << ate.rmse << " m RMSE over " << ate.pairs << " poses\n";
-    lines.push_back("ATE (Sim(3)-aligned) " + std::to_string(ate.rmse * 100).substr(0, 5) +
-                    " cm over " + std::to_string(ate.pairs) + " poses");
-    // The overview shows everything in the ground truth's frame.
-    for (const auto& p : estimated) est_poses.push_back(ate.S_gt_est.applyToPose(p.T_W_C));
-    for (auto& point : overview_points)
-      point = ate.S_gt_est.apply(point.cast<double>()).cast<float>();
-    for (const auto& p : ground_truth) gt_poses.push_back(p.T_W_C);
-    if (!gt_cloud.points.empty() && !cloud.points.empty()) {
-      // In the ground truth's frame first (the map frame is levelled, the ground truth's is not);
-      // evaluateClouds then refines the alignment as before.
-      eval::PointCloud cloud_gt_frame = cloud;
-      cloud_gt_frame.points = overview_points;
-      const eval::CloudResult c = eval::evaluateClouds(gt_cloud, cloud_gt_frame);
-      report["cloud"] = {{"chamfer_l1", c.chamfer_l1},     {"accuracy", c.accuracy},
-                         {"completion", c.completion},     {"fscore_5cm", c.fscore_5cm},
-                         {"fscore_25cm", c.fscore_25cm},   {"fscore_50cm", c.fscore_50cm},
-                         {"alignment", c.alignment_method}};
-      text << "  cloud        : Chamfer-L1 " << c.chamfer_l1 << " m, F@5cm " << c.fscore_5cm
-           << "\n";
-    }
-  } else {
-    for (const auto& p : estimated) est_poses.push_back(p.T_W_C);
+       << (scale.metric ? " (metric)" : " (not metric: window-normalised units)") << "\n"
+       << "  intrinsics   : " << stream::intrinsicsModeName(s.config.intrinsics.mode);
+  if (s.use_calibration) {
+    text << " (" << stream::calibratedDepthName(s.config.intrinsics.depth) << "), "
+         << r.calibrated_outputs << " calibrated outputs, |focal error| mean " << focal_error_mean
+         << " max " << r.focal_error_max;
   }
+  text << "\n";
+  evaluateDepth(r, &report, text);
+  Evaluation evaluation = evaluateTrajectoryAndCloud(r, &report, text);
   if (!map_json.is_null()) {
     text << "  map          : " << map_json["occupied_voxels"].get<std::size_t>() << " occupied / "
          << map_json["known_voxels"].get<std::size_t>() << " known voxels at "
-         << options_.resolution_m << " -> " << map_path.string() << "\n";
+         << options_.resolution_m << " -> " << mapPath(s).string() << "\n";
   }
-  std::ofstream(out / "report.json") << report.dump(2) << "\n";
+  std::ofstream(s.out / "report.json") << report.dump(2) << "\n";
+  writeOverview(s, r, std::move(evaluation), scale);
 
-  eval::OverviewInput overview;
-  overview.title = "carve_ros offline - engine: " + engine_label;
-  overview.lines = {dataset->description(), std::to_string(end - begin) + " frames, " +
-                                                std::to_string(windows_total) + " windows, scale " +
-                                                stream::scaleModeName(scale.mode) +
-                                                (scale.metric ? " (metric)" : " (not metric)")};
-  overview.lines.insert(overview.lines.end(), lines.begin(), lines.end());
-  overview.points_W = std::move(overview_points);
-  overview.estimated_T_W_C = est_poses;
-  overview.ground_truth_T_W_C = gt_poses;
-  overview.frames = strip;
-  cv::imwrite((out / "overview.png").string(), eval::renderOverview(overview));
-
-  text << "  outputs      : " << out.string() << "/{trajectory.tum"
-       << (ground_truth.empty() ? "" : ",groundtruth.tum") << ",intrinsics.json"
-       << (options_.write_depth ? ",depth/" : "") << (gt_depth_written ? ",gt_depth/" : "")
-       << ",cloud.ply" << (mapper ? ",map.bt" : "") << ",report.json,overview.png}\n"
-       << "  time         : " << std::setprecision(1) << total_s << " s ("
-       << (end - begin) / std::max(1e-9, total_s) << " frames/s)\n";
+  text << "  outputs      : " << s.out.string() << "/{trajectory.tum"
+       << (r.ground_truth.empty() ? "" : ",groundtruth.tum") << ",intrinsics.json"
+       << (options_.write_depth ? ",depth/" : "") << (r.gt_depth_written ? ",gt_depth/" : "")
+       << ",cloud.ply" << (s.mapper ? ",map.bt" : "") << ",report.json,overview.png}\n"
+       << "  time         : " << std::setprecision(1) << r.total_s << " s ("
+       << frames / std::max(1e-9, r.total_s) << " frames/s)\n";
   return OfflineSummary{text.str()};
+}
+
+void OfflineRunner::evaluateDepth(const Results& r, json* report, std::ostream& text) const {
+  if (r.eval_gt_depth.empty()) return;
+  // Video depth (one scale for the sequence) shows window-to-window scale errors; per-frame
+  // scaling shows the depth maps' shape alone.
+  json depth_json;
+  for (const auto alignment : {eval::DepthAlignment::kSequence, eval::DepthAlignment::kFrame}) {
+    try {
+      const eval::DepthResult d = eval::evaluateDepth(r.eval_gt_depth, r.eval_depth, alignment);
+      depth_json[eval::toString(alignment)] = {{"abs_rel", d.abs_rel},
+                                               {"delta1", d.delta1},
+                                               {"frames", d.frames},
+                                               {"pixels", d.pixels},
+                                               {"scale", d.scale}};
+      text << "  depth (" << eval::toString(alignment) << ")"
+           << std::string(alignment == eval::DepthAlignment::kFrame ? 3 : 0, ' ') << ": abs-rel "
+           << d.abs_rel << ", delta1 " << d.delta1 << "\n";
+    } catch (const Error& e) {
+      depth_json[eval::toString(alignment)] = {{"error", e.what()}};
+    }
+  }
+  depth_json["pixel_stride"] = kDepthEvalStride;
+  (*report)["depth"] = depth_json;
+}
+
+OfflineRunner::Evaluation OfflineRunner::evaluateTrajectoryAndCloud(const Results& r, json* report,
+                                                                    std::ostream& text) const {
+  Evaluation e;
+  e.overview_points = r.cloud.points;
+  if (r.ground_truth.size() < 3 || r.estimated.size() < 3) {
+    for (const auto& p : r.estimated) e.est_poses.push_back(p.T_W_C);
+    return e;
+  }
+  const eval::AteResult ate =
+      eval::computeAte(r.ground_truth, r.estimated, eval::TrajectoryAlignment::kSim3);
+  (*report)["ate"] = {{"rmse", ate.rmse}, {"mean", ate.mean},   {"median", ate.median},
+                      {"max", ate.max},   {"scale", ate.scale}, {"pairs", ate.pairs},
+                      {"align", "sim3"}};
+  text << "  ATE (sim3)   : " << ate.rmse << " m RMSE over " << ate.pairs << " poses\n";
+  e.lines.push_back("ATE (Sim(3)-aligned) " + std::to_string(ate.rmse * 100).substr(0, 5) +
+                    " cm over " + std::to_string(ate.pairs) + " poses");
+  // The overview shows everything in the ground truth's frame.
+  for (const auto& p : r.estimated) e.est_poses.push_back(ate.S_gt_est.applyToPose(p.T_W_C));
+  for (auto& point : e.overview_points)
+    point = ate.S_gt_est.apply(point.cast<double>()).cast<float>();
+  for (const auto& p : r.ground_truth) e.gt_poses.push_back(p.T_W_C);
+  if (!r.gt_cloud.points.empty() && !r.cloud.points.empty()) {
+    // In the ground truth's frame first (the map frame is levelled, the ground truth's is not);
+    // evaluateClouds then refines the alignment as before.
+    eval::PointCloud cloud_gt_frame = r.cloud;
+    cloud_gt_frame.points = e.overview_points;
+    const eval::CloudResult c = eval::evaluateClouds(r.gt_cloud, cloud_gt_frame);
+    (*report)["cloud"] = {{"chamfer_l1", c.chamfer_l1},     {"accuracy", c.accuracy},
+                          {"completion", c.completion},     {"fscore_5cm", c.fscore_5cm},
+                          {"fscore_25cm", c.fscore_25cm},   {"fscore_50cm", c.fscore_50cm},
+                          {"alignment", c.alignment_method}};
+    text << "  cloud        : Chamfer-L1 " << c.chamfer_l1 << " m, F@5cm " << c.fscore_5cm << "\n";
+  }
+  return e;
+}
+
+void OfflineRunner::writeOverview(const Session& s, const Results& r, Evaluation evaluation,
+                                  const stream::ScaleEstimate& scale) const {
+  eval::OverviewInput overview;
+  overview.title = "carve_ros offline - engine: " + s.engine_label;
+  overview.lines = {s.dataset->description(), std::to_string(s.end - s.begin) + " frames, " +
+                                                  std::to_string(r.windows_total) +
+                                                  " windows, scale " +
+                                                  stream::scaleModeName(scale.mode) +
+                                                  (scale.metric ? " (metric)" : " (not metric)")};
+  overview.lines.insert(overview.lines.end(), evaluation.lines.begin(), evaluation.lines.end());
+  overview.points_W = std::move(evaluation.overview_points);
+  overview.estimated_T_W_C = std::move(evaluation.est_poses);
+  overview.ground_truth_T_W_C = std::move(evaluation.gt_poses);
+  overview.frames = r.strip;
+  cv::imwrite((s.out / "overview.png").string(), eval::renderOverview(overview));
 }
 
 }  // namespace carve::tools

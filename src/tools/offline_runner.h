@@ -1,9 +1,19 @@
 #pragma once
 
+#include <cstddef>
+#include <filesystem>
 #include <functional>
+#include <memory>
+#include <ostream>
 #include <string>
+#include <vector>
 
+#include <nlohmann/json_fwd.hpp>
+
+#include "carve_ros/core/dataset/dataset.h"
 #include "carve_ros/core/stream/engine_factory.h"
+#include "carve_ros/core/stream/map_alignment.h"
+#include "carve_ros/core/stream/pipeline.h"
 
 namespace carve::tools {
 
@@ -19,7 +29,11 @@ struct OfflineOptions {
   std::string scale_mode = "none";
   double fixed_scale = 1.0;
   std::string map_alignment = "gravity";  // gravity | camera (odom needs a robot: nodelet only)
-  std::string frames;                     // "A:B"
+  // estimated | calibrated | auto: with calibrated/auto the dataset's intrinsics
+  // (ground_truth.camera) become each frame's calibration.
+  std::string intrinsics = "estimated";
+  std::string calibrated_depth;  // keep_depth | focal_ratio; "" = IntrinsicsConfig's default
+  std::string frames;            // "A:B"
   double resolution_m = 0.05;
   double max_range_m = 4.0;
   std::string octomap;  // "" = OUT/map.bt
@@ -37,9 +51,42 @@ struct OfflineSummary {
 class OfflineRunner {
  public:
   explicit OfflineRunner(const OfflineOptions& options);
+  // open() -> streamFrames() -> writeFiles() -> report().
   OfflineSummary run(const std::function<bool()>& interrupted);
 
  private:
+  struct Session;     // the open dataset, engine, pipeline and map of one run
+  struct Results;     // what the streaming loop gathers
+  struct Evaluation;  // the trajectory evaluation and what the overview draws
+
+  // Opens the dataset (and its frame range), the output folder, the engine, the pipeline and
+  // the map.
+  Session open() const;
+  std::unique_ptr<stream::WindowEngine> openEngine(const dataset::Dataset& dataset,
+                                                   std::size_t begin, std::string* label) const;
+  stream::PipelineConfig pipelineConfig() const;
+  // The streaming loop: every frame of the range through the pipeline, then its flush.
+  Results streamFrames(Session& session, const std::function<bool()>& interrupted) const;
+  // One batch of window results, anchored in the map frame the nodelet would publish.
+  void collectWindows(const std::vector<stream::WindowResult>& windows, Session& session,
+                      stream::MapAnchor* anchor, Results* results) const;
+  void collectFrame(const stream::FrameOutput& frame, const Eigen::Isometry3d& T_map_C,
+                    Session& session, Results* results) const;
+  void collectGroundTruth(const stream::FrameOutput& frame, double stamp_s,
+                          const std::string& depth_name, Session& session, Results* results) const;
+  // trajectory.tum, groundtruth.tum, intrinsics(_gt).json, clouds, map; returns the map's
+  // report entry (null without a map).
+  nlohmann::json writeFiles(Session& session, const Results& results) const;
+  std::filesystem::path mapPath(const Session& session) const;
+  // Evaluation (depth, ATE, cloud), report.json, overview.png and the printed summary.
+  OfflineSummary report(const Session& session, const Results& results,
+                        const nlohmann::json& map_json) const;
+  void evaluateDepth(const Results& results, nlohmann::json* report, std::ostream& text) const;
+  Evaluation evaluateTrajectoryAndCloud(const Results& results, nlohmann::json* report,
+                                        std::ostream& text) const;
+  void writeOverview(const Session& session, const Results& results, Evaluation evaluation,
+                     const stream::ScaleEstimate& scale) const;
+
   OfflineOptions options_;
 };
 

@@ -5,7 +5,8 @@
 //
 // DIR gets rgb/NNNNNN.png (8-bit RGB), depth/NNNNNN.png (16-bit millimetres, 0 = invalid,
 // REP 118), groundtruth.txt (TUM: stamp tx ty tz qx qy qz qw, optical frame to world),
-// intrinsics.txt (fx fy cx cy width height) and options.txt. Prints a JSON summary line last.
+// intrinsics.txt (fx fy cx cy width height), with distortion=... distortion.txt (model and D,
+// CameraInfo order) and options.txt. Prints a JSON summary line last.
 
 #include <algorithm>
 #include <chrono>
@@ -79,6 +80,16 @@ int run(int argc, char** argv) {
     intrinsics << "# fx fy cx cy width height\n"
                << cam.fx << " " << cam.fy << " " << cam.cx << " " << cam.cy << " " << cam.width
                << " " << cam.height << "\n";
+    const auto lens = parsed.lensDistortion();
+    if (lens.model != carve::geometry::LensDistortion::Model::kNone) {
+      // CameraInfo's distortion_model and D of the images (K above is the pinhole K = P).
+      std::ofstream distortion(fs::path(out_dir) / "distortion.txt");
+      distortion.precision(12);
+      distortion << "# distortion_model D (OpenCV / CameraInfo order)\n"
+                 << carve::geometry::LensDistortion::modelName(lens.model);
+      for (const double d : lens.coefficients) distortion << " " << d;
+      distortion << "\n";
+    }
   }
 
   double render_s = 0.0;

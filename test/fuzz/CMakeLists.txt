@@ -2,7 +2,7 @@
 # the sources each harness needs, not the whole package. Built by scripts/fuzz into build/fuzz:
 #   cmake -S test/fuzz -B build/fuzz -DCMAKE_CXX_COMPILER=clang++-15 && make -C build/fuzz
 # Targets: carve_fuzz_<name> for safetensors, model_config, key_mapping, bag, ros_image,
-# ros_cloud, ros_camera_info; carve_fuzz_make_seeds writes test/fuzz/corpus.
+# ros_cloud, ros_camera_info, compressed_image; carve_fuzz_make_seeds writes test/fuzz/corpus.
 cmake_minimum_required(VERSION 3.16)
 project(carve_fuzz CXX)
 
@@ -39,7 +39,7 @@ include_directories(${CARVE_ROOT}/include)
 # Sources of the code under test, as static libraries so a harness pulls in only what it uses.
 file(GLOB COMMON_SRCS CONFIGURE_DEPENDS ${SRC}/core/common/*.cpp)  # log + the message validators
 add_library(fuzz_common STATIC ${COMMON_SRCS} ${SRC}/core/geometry/pinhole_camera.cpp)
-target_link_libraries(fuzz_common PUBLIC Eigen3::Eigen opencv_core)
+target_link_libraries(fuzz_common PUBLIC Eigen3::Eigen opencv_core opencv_imgproc opencv_imgcodecs)
 
 add_library(fuzz_json STATIC ${SRC}/core/engine/safetensors.cpp
                              ${SRC}/core/engine/model_config.cpp)
@@ -91,6 +91,7 @@ carve_fuzz_target(bag fuzz_dataset)
 carve_fuzz_target(ros_image fuzz_ros)
 carve_fuzz_target(ros_cloud fuzz_ros)
 carve_fuzz_target(ros_camera_info fuzz_ros)
+carve_fuzz_target(compressed_image fuzz_common)
 
 # KeyMapping lives in weights.cpp beside the Torch loader: link LibTorch (the harness only runs
 # the JSON reader; LibTorch itself is not instrumented).

@@ -23,6 +23,9 @@
 #include <sensor_msgs/image_encodings.h>
 #include <tf2_msgs/TFMessage.h>
 
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include "carve_ros/ros/conversions.h"
 
 namespace fs = std::filesystem;
@@ -178,6 +181,64 @@ Bytes readFile(const fs::path& path) {
   return Bytes(std::istreambuf_iterator<char>(in), {});
 }
 
+// compressed_image seeds: a selector byte (the index of the harness's kFormats) + the payload.
+Bytes encoded(const std::string& ext, const cv::Mat& image, const std::vector<int>& params = {}) {
+  std::vector<std::uint8_t> out;
+  if (!cv::imencode(ext, image, out, params)) throw std::runtime_error("imencode " + ext);
+  return Bytes(out.begin(), out.end());
+}
+
+Bytes depthHeader(std::int32_t format, float a, float b) {
+  Bytes out(12, '\0');
+  std::memcpy(&out[0], &format, 4);
+  std::memcpy(&out[4], &a, 4);
+  std::memcpy(&out[8], &b, 4);
+  return out;
+}
+
+void writeCompressedSeeds(const fs::path& dir) {
+  cv::Mat bgr(12, 16, CV_8UC3);
+  for (int v = 0; v < bgr.rows; ++v)
+    for (int u = 0; u < bgr.cols; ++u)
+      bgr.at<cv::Vec3b>(v, u) =
+          cv::Vec3b(static_cast<std::uint8_t>(16 * u), static_cast<std::uint8_t>(20 * v),
+                    static_cast<std::uint8_t>(8 * (u + v)));
+  cv::Mat grey;
+  cv::cvtColor(bgr, grey, cv::COLOR_BGR2GRAY);
+  cv::Mat bgra;
+  cv::cvtColor(bgr, bgra, cv::COLOR_BGR2BGRA);
+  cv::Mat bgr16;
+  bgr.convertTo(bgr16, CV_16U, 256.0);
+  cv::Mat mm(12, 16, CV_16UC1);
+  for (int v = 0; v < mm.rows; ++v)
+    for (int u = 0; u < mm.cols; ++u) mm.at<std::uint16_t>(v, u) = (u * v) % 7 ? 500 + 90 * u : 0;
+  // Selectors: see kFormats in compressed_image_fuzz.cpp.
+  writeFile(dir / "jpeg_bgr8.bin", u8(0) + encoded(".jpg", bgr, {cv::IMWRITE_JPEG_QUALITY, 50}));
+  writeFile(dir / "jpeg_progressive.bin",
+            u8(0) + encoded(".jpg", bgr, {cv::IMWRITE_JPEG_PROGRESSIVE, 1}));
+  writeFile(dir / "jpeg_restart.bin",
+            u8(4) + encoded(".jpg", bgr, {cv::IMWRITE_JPEG_RST_INTERVAL, 2}));
+  writeFile(dir / "jpeg_mono8.bin", u8(2) + encoded(".jpg", grey));
+  writeFile(dir / "png_bgr8.bin", u8(1) + encoded(".png", bgr));
+  writeFile(dir / "png_mono8.bin", u8(3) + encoded(".png", grey));
+  writeFile(dir / "png_bgra8.bin", u8(5) + encoded(".png", bgra));
+  writeFile(dir / "png_bgr16.bin", u8(7) + encoded(".png", bgr16));
+  writeFile(dir / "png_depth_16uc1.bin", u8(10) + encoded(".png", mm));
+  writeFile(dir / "compressed_depth_16uc1.bin",
+            u8(8) + depthHeader(0, 0.0f, 0.0f) + encoded(".png", mm));
+  // 32FC1: inverse depth quantised with compressed_depth_image_transport's defaults.
+  const float a = 100.0f * 101.0f, b = 1.0f - a / 10.0f;
+  cv::Mat inv(12, 16, CV_16UC1);
+  for (int v = 0; v < inv.rows; ++v)
+    for (int u = 0; u < inv.cols; ++u)
+      inv.at<std::uint16_t>(v, u) = static_cast<std::uint16_t>(a / (0.5f + 0.5f * u) + b);
+  writeFile(dir / "compressed_depth_32fc1.bin",
+            u8(9) + depthHeader(0, a, b) + encoded(".png", inv));
+  // A format read from the input (selector 0xFF): "<format>\n<payload>".
+  writeFile(dir / "own_format_jpeg.bin",
+            u8(0xFF) + "bgr8; jpeg compressed bgr8\n" + encoded(".jpg", bgr));
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -238,6 +299,8 @@ int main(int argc, char** argv) {
         out / "safetensors" / "empty_tensor.safetensors",
         safetensors("{\"e\":{\"dtype\":\"F32\",\"shape\":[0,5],\"data_offsets\":[0,0]}}  ", ""));
   }
+
+  writeCompressedSeeds(out / "compressed_image");
 
   if (argc > 2) {
     const fs::path config = fs::path(argv[2]) / "fixtures" / "vggt_tiny" / "config.json";

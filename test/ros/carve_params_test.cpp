@@ -59,6 +59,30 @@ TEST(CarveParamsTest, MapAlignmentIsCheckedAndAutoFollowsOdometry) {
   EXPECT_EQ(resolvedMapAlignment(config), carve::stream::MapAlignment::kCamera);
 }
 
+TEST(CarveParamsTest, CameraInputsAreChecked) {
+  CarveNodeletConfig config;
+  config.engine.kind = "groundtruth";
+  EXPECT_EQ(config.transport, ImageTransportKind::kRaw);
+  EXPECT_EQ(config.pipeline.intrinsics.mode, carve::stream::IntrinsicsMode::kEstimated);
+  config.use_imu = true;
+  EXPECT_EQ(validate(config), "");  // auto without odometry = gravity
+  config.map_alignment = "camera";
+  EXPECT_NE(validate(config).find("~use_imu levels the map by gravity: it needs ~map_alignment "
+                                  "gravity (or auto without ~odom_frame), got 'camera'"),
+            std::string::npos);
+  config.map_alignment = "gravity";
+  config.camera_info_sync_tolerance_s = 0.0;
+  EXPECT_NE(validate(config).find("~camera_info_sync_tolerance_s must be in (0, 1] s"),
+            std::string::npos);
+  config.camera_info_sync_tolerance_s = 0.02;
+  config.pipeline.intrinsics.mode = carve::stream::IntrinsicsMode::kCalibrated;
+  EXPECT_EQ(validate(config), "");
+  std::vector<std::string> transports;
+  for (const auto& [name, kind] : imageTransportNames()) transports.push_back(name);
+  EXPECT_EQ(transports, (std::vector<std::string>{"raw", "compressed"}));
+  EXPECT_EQ(depthTransportNames().back().first, "compressedDepth");
+}
+
 TEST(CarveParamsTest, NamesAreUnique) {
   std::set<std::string> names;
   for (const auto& entry : carveNodeletParams()) {

@@ -208,6 +208,35 @@ TEST(ConversionsTest, FloatImageRoundTripsAndRefusesOtherTypes) {
   EXPECT_THROW(toFloatImage(cv::Mat(2, 2, CV_8UC1), header), carve::Error);
 }
 
+TEST(ConversionsTest, RgbImageRoundTripsAndRefusesOtherTypes) {
+  cv::Mat rgb(2, 3, CV_8UC3);
+  for (int i = 0; i < 6; ++i) rgb.at<cv::Vec3b>(i / 3, i % 3) = cv::Vec3b(i, 10 + i, 20 + i);
+  std_msgs::Header header;
+  header.frame_id = "cam";
+  const auto msg = toRgbImage(rgb, header);
+  EXPECT_EQ(msg->encoding, "rgb8");
+  EXPECT_EQ(msg->step, 9u);
+  EXPECT_EQ(msg->header.frame_id, "cam");
+  const cv::Mat back = toRgb(*msg);
+  EXPECT_EQ(cv::norm(back, rgb, cv::NORM_INF), 0.0);
+  EXPECT_THROW(toRgbImage(cv::Mat(2, 2, CV_8UC1), header), carve::Error);
+}
+
+TEST(ConversionsTest, RectifiedCameraInfoGivesP) {
+  const carve::geometry::PinholeCamera camera{500.0, 510.0, 320.0, 240.0, 640, 480};
+  sensor_msgs::CameraInfo info = *toCameraInfo(camera, std_msgs::Header());
+  info.P[0] = 480.0;  // image_proc's rectified camera
+  info.P[2] = 315.0;
+  info.P[5] = 490.0;
+  info.P[6] = 236.0;
+  const auto rectified = fromCameraInfo(info, carve::CameraMatrix::kP);
+  EXPECT_EQ(rectified.fx, 480.0);
+  EXPECT_EQ(rectified.cx, 315.0);
+  EXPECT_EQ(rectified.fy, 490.0);
+  EXPECT_EQ(rectified.cy, 236.0);
+  EXPECT_EQ(fromCameraInfo(info).fx, 500.0);
+}
+
 TEST(ConversionsTest, BadCameraInfoIsNamed) {
   const carve::geometry::PinholeCamera camera{500.0, 510.0, 320.0, 240.0, 640, 480};
   sensor_msgs::CameraInfo info = *toCameraInfo(camera, std_msgs::Header());

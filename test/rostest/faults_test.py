@@ -65,7 +65,7 @@ class FaultsTest(unittest.TestCase):
         accepted = [w for w in self.windows if not w.rejected and w.poses]
         self.assertTrue(accepted)
         self.assertEqual(accepted[-1].scale_mode, "metric_depth")
-        unpaired = [v for k, v in self.status.items() if k.startswith("images without metric depth")]
+        unpaired = [v for k, v in self.status.items() if k.startswith("images unpaired within")]
         self.assertTrue(unpaired, self.status)
         self.assertLessEqual(int(unpaired[0]), 2, self.status)
 

@@ -1,7 +1,8 @@
 #!/bin/bash
 # End-to-end check of the tools as a user runs them: scripts/carve offline on a small built-in
 # scene, then scripts/carve eval on its files must reproduce report.json; make-bag's output must
-# play (rosbag info) with the expected topics and message counts.
+# play (rosbag info) with the expected topics and message counts, and its camera options
+# (--compressed, --imu, distortion in camera_info) read back right (make_bag_check.py).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 out=$(mktemp -d)
@@ -42,4 +43,7 @@ for topic in "/camera/rgb/image_raw *10 msgs" "/camera/rgb/camera_info *10 msgs"
   echo "$info" | grep -Eq "$topic" || { echo "FAIL: rosbag info lacks '$topic'"; echo "$info"; exit 1; }
 done
 echo "make-bag output plays: $(echo "$info" | grep -c msgs) topics"
+# Compressed colour, camera_info with D (colour and depth), the synthetic IMU, read back.
+mkdir -p "$out/camera"
+/usr/bin/python3 "$root/test/tools/make_bag_check.py" "$carve" "$out/camera"
 echo "1 passed, 0 failed"

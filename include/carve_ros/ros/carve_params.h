@@ -1,16 +1,29 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <ros/node_handle.h>
 
+#include "carve_ros/core/stream/calibration.h"
 #include "carve_ros/core/stream/engine_factory.h"
 #include "carve_ros/core/stream/map_alignment.h"
 #include "carve_ros/core/stream/pipeline.h"
 #include "carve_ros/ros/param_table.h"
 
 namespace carve_ros {
+
+// How the colour images arrive: sensor_msgs/Image on `image`, or sensor_msgs/CompressedImage
+// (JPEG/PNG, as image_transport's compressed plugin writes it) on `image`/compressed, decoded in
+// the nodelet (Debian ships no compressed image_transport plugin).
+enum class ImageTransportKind { kRaw, kCompressed };
+// {"raw", "compressed"}.
+const std::vector<std::pair<std::string, ImageTransportKind>>& imageTransportNames();
+// How metric depth arrives: raw on `metric_depth`, or `metric_depth`/compressedDepth (PNG).
+enum class DepthTransportKind { kRaw, kCompressedDepth };
+// {"raw", "compressedDepth"}.
+const std::vector<std::pair<std::string, DepthTransportKind>>& depthTransportNames();
 
 // Everything CarveNodelet reads from its private namespace (config/carve.yaml documents each).
 struct CarveNodeletConfig {
@@ -31,6 +44,15 @@ struct CarveNodeletConfig {
   // depth from the metric_depth topic, intrinsics from camera_info.
   std::string gt_world_frame = "world";
   std::string gt_camera_frame = "camera_gt";
+
+  // Inputs.
+  ImageTransportKind transport = ImageTransportKind::kRaw;
+  DepthTransportKind depth_transport = DepthTransportKind::kRaw;
+  // The images were rectified by image_proc/rectify: the calibration is CameraInfo's P, D = 0.
+  bool rectified = false;
+  double camera_info_sync_tolerance_s = 0.02;  // ~intrinsics calibrated: CameraInfo pairing
+  // Gravity from an accelerometer (sensor_msgs/Imu on `imu`) for map_alignment gravity.
+  bool use_imu = false;
 
   // Scheduling.
   int queue_size = 4;                    // drop-oldest queue between the callback and the engine

@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
+#include "carve_ros/core/common/camera_intrinsics.h"
 #include "carve_ros/core/common/image_layout.h"
 #include "carve_ros/core/geometry/pinhole_camera.h"
 
@@ -42,14 +43,21 @@ cv::Mat toDepthMetres(const sensor_msgs::Image& image);
 // carve::Error for another type.
 sensor_msgs::ImagePtr toFloatImage(const cv::Mat& image, const std_msgs::Header& header);
 
+// CV_8UC3 RGB -> rgb8 image with the given header. Throws carve::Error for another type.
+sensor_msgs::ImagePtr toRgbImage(const cv::Mat& rgb, const std_msgs::Header& header);
+
 // plumb_bob, D = 0, K/P from the camera, R = I (DESIGN.md §4). Same header as its depth image.
 sensor_msgs::CameraInfoPtr toCameraInfo(const carve::geometry::PinholeCamera& camera,
                                         const std_msgs::Header& header);
 
-// The intrinsics in a CameraInfo (K); width/height from the message. Throws carve::Error naming
-// the field unless usable (carve::checkCameraIntrinsics: sizes > 0, K/P/D finite, fx, fy > 0;
-// an uncalibrated camera's K = 0 is rejected too).
-carve::geometry::PinholeCamera fromCameraInfo(const sensor_msgs::CameraInfo& info);
+// The CameraInfo's fields without ROS types, for the core's checks.
+carve::CameraInfoFields cameraInfoFields(const sensor_msgs::CameraInfo& info);
+
+// The intrinsics in a CameraInfo (K, or P for images rectified by image_proc); width/height from
+// the message. Throws carve::Error naming the field unless usable (carve::checkCameraIntrinsics:
+// sizes > 0, K/P/D finite, fx, fy > 0; an uncalibrated camera's K = 0 is rejected too).
+carve::geometry::PinholeCamera fromCameraInfo(const sensor_msgs::CameraInfo& info,
+                                              carve::CameraMatrix matrix = carve::CameraMatrix::kK);
 
 // Organised XYZRGB cloud in the camera optical frame from depth + camera: x,y,z float32 at
 // 0/4/8, rgb at 16 (PCL XYZRGB layout), confidence float32 at 20, point_step 32. Pixels with

@@ -25,6 +25,8 @@ class HealthMonitor {
   void setInputTopic(const std::string& topic);
   void setPaused(bool paused);
   void setCalibratedCamera(const carve::geometry::PinholeCamera& camera);
+  // A standing problem with the camera's calibration (distortion used raw); empty clears it.
+  void setCameraWarning(const std::string& warning);
 
   void noteImage();
   void noteDropped();
@@ -46,6 +48,9 @@ class HealthMonitor {
   const double image_timeout_s_;
   std::mutex mutex_;
   std::string fatal_;
+  std::string camera_warning_;
+  bool calibrated_outputs_ = false;  // the last window used the calibration
+  double focal_error_ = 0.0;         // the network's fx vs the calibration, relative
   std::string input_topic_;
   bool paused_ = false;
   std::optional<carve::geometry::PinholeCamera> calibrated_;

@@ -9,13 +9,12 @@
 #include <string>
 
 #include <image_transport/image_transport.h>
-#include <image_transport/subscriber_filter.h>
 #include <message_filters/pass_through.h>
-#include <message_filters/subscriber.h>
 #include <message_filters/sync_policies/approximate_time.h>
 #include <message_filters/synchronizer.h>
 #include <ros/ros.h>
 #include <sensor_msgs/CameraInfo.h>
+#include <sensor_msgs/CompressedImage.h>
 #include <sensor_msgs/Image.h>
 #include <tf2_ros/buffer.h>
 
@@ -29,7 +28,8 @@ namespace carve_ros {
 struct InputNeeds {
   bool depth = false;        // metric depth paired by approximate time (scale_mode metric_depth,
                              // groundtruth engine)
-  bool camera_info = false;  // calibrated intrinsics required (groundtruth engine)
+  bool camera_info = false;  // CameraInfo paired by approximate time (groundtruth engine,
+                             // intrinsics calibrated)
   bool pose = false;         // a TF pose at the image stamp (groundtruth, external_trajectory)
   std::string pose_target;   // TF frames of that pose; an empty source = the image's frame_id
   std::string pose_source;
@@ -38,11 +38,15 @@ struct InputNeeds {
 };
 
 // Turns CarveNodelet's input topics into complete frames, without ever blocking a callback or
-// sleep-polling: the image is paired with metric depth by approximate time (message_filters,
-// ~depth_sync_tolerance_s), the latest valid CameraInfo is attached, and when a pose is needed
-// the frame waits for TF through tf2's transformable-request callback (what tf2_ros's
-// MessageFilter does), bounded by ~tf_timeout_s. Every message is validated by the
-// conversions; a bad one is dropped and counted in the HealthMonitor with its topic and reason.
+// sleep-polling. Colour comes raw or compressed (decoded here), metric depth raw or
+// compressedDepth; each message is validated first (a bad one is dropped and counted in the
+// HealthMonitor with its topic and reason) and only valid ones enter the pairing. The image is
+// paired by approximate time (message_filters) with metric depth (~depth_sync_tolerance_s) and,
+// when the calibration is required, with its CameraInfo (~camera_info_sync_tolerance_s);
+// otherwise the latest valid CameraInfo is attached. CameraInfo gives K, or P for images
+// rectified by image_proc (~rectified). When a pose is needed the frame waits for TF through
+// tf2's transformable-request callback (what tf2_ros's MessageFilter does), bounded by
+// ~tf_timeout_s.
 // Frames are handed to `on_frame` from the thread that completed them (a subscriber callback
 // or the TF listener); it must be quick (the keyframe gate).
 class InputSynchronizer {
@@ -70,13 +74,25 @@ class InputSynchronizer {
     ros::WallTime deadline;
   };
 
-  void imageCallback(const sensor_msgs::ImageConstPtr& image);
-  void imageDepthCallback(const sensor_msgs::ImageConstPtr& image,
-                          const sensor_msgs::ImageConstPtr& depth);
-  void cameraInfoCallback(const sensor_msgs::CameraInfoConstPtr& info);
+  // Entry points: each validates its message and hands it on (to the pairing or onSet).
+  void colourIn(const sensor_msgs::ImageConstPtr& image);
+  void compressedColourIn(const sensor_msgs::CompressedImageConstPtr& image);
+  void depthIn(const sensor_msgs::ImageConstPtr& depth);
+  void compressedDepthIn(const sensor_msgs::CompressedImageConstPtr& depth);
+  void cameraInfoIn(const sensor_msgs::CameraInfoConstPtr& info);
+  // A complete set (depth and info null when not paired).
+  void onSet(const sensor_msgs::ImageConstPtr& image, const sensor_msgs::ImageConstPtr& depth,
+             const sensor_msgs::CameraInfoConstPtr& info);
+  void onImageDepth(const sensor_msgs::ImageConstPtr& image,
+                    const sensor_msgs::ImageConstPtr& depth);
+  void onImageInfo(const sensor_msgs::ImageConstPtr& image,
+                   const sensor_msgs::CameraInfoConstPtr& info);
   // Converts and validates; false (counted) when the set must be dropped.
   bool assemble(const sensor_msgs::Image& image, const sensor_msgs::Image* depth,
-                carve::Frame* frame);
+                const sensor_msgs::CameraInfo* info, carve::Frame* frame);
+  // The camera of a valid CameraInfo (K, or P when rectified); warns once per change of its
+  // distortion. Throws carve::Error when the message is unusable.
+  carve::geometry::PinholeCamera cameraOf(const sensor_msgs::CameraInfo& info);
   void completeWithPose(carve::Frame&& frame, const std_msgs::Header& header);
   void onTransformable(tf2::TransformableRequestHandle request, tf2::TransformableResult result);
   void deliver(carve::Frame&& frame, const std_msgs::Header& header);
@@ -91,22 +107,29 @@ class InputSynchronizer {
   FrameCallback on_frame_;
   const std::string log_name_;
 
-  using SyncPolicy =
+  using ImageDepthPolicy =
       message_filters::sync_policies::ApproximateTime<sensor_msgs::Image, sensor_msgs::Image>;
+  using ImageInfoPolicy =
+      message_filters::sync_policies::ApproximateTime<sensor_msgs::Image, sensor_msgs::CameraInfo>;
+  using ImageDepthInfoPolicy =
+      message_filters::sync_policies::ApproximateTime<sensor_msgs::Image, sensor_msgs::Image,
+                                                      sensor_msgs::CameraInfo>;
   std::unique_ptr<image_transport::ImageTransport> image_transport_;
-  image_transport::Subscriber image_sub_;           // when no depth is needed
-  image_transport::SubscriberFilter image_filter_;  // when it is
-  message_filters::Subscriber<sensor_msgs::Image> depth_filter_;
-  // Only messages whose layout checks out reach the synchronizer: a bad one is counted once,
-  // by its own topic, and never pairs with anything.
+  image_transport::Subscriber image_sub_;  // transport raw
+  ros::Subscriber compressed_sub_, depth_sub_, info_sub_;
+  // Only messages whose layout checks out reach the pairing: a bad one is counted once, by its
+  // own topic, and never pairs with anything.
   message_filters::PassThrough<sensor_msgs::Image> valid_images_, valid_depths_;
-  std::unique_ptr<message_filters::Synchronizer<SyncPolicy>> sync_;
-  ros::Subscriber info_sub_;
-  std::string image_topic_, depth_topic_, info_topic_;
+  message_filters::PassThrough<sensor_msgs::CameraInfo> valid_infos_;
+  std::unique_ptr<message_filters::Synchronizer<ImageDepthPolicy>> image_depth_sync_;
+  std::unique_ptr<message_filters::Synchronizer<ImageInfoPolicy>> image_info_sync_;
+  std::unique_ptr<message_filters::Synchronizer<ImageDepthInfoPolicy>> image_depth_info_sync_;
+  std::string image_topic_, depth_topic_, info_topic_, partners_;
 
   std::mutex mutex_;  // everything below; never held while calling out
   bool shut_down_ = false;
-  std::optional<carve::geometry::PinholeCamera> camera_;
+  std::optional<carve::geometry::PinholeCamera> camera_;  // the latest valid CameraInfo's
+  std::string distortion_warned_;                         // the distortion last warned about
   std::int64_t next_index_ = 0;
   std::uint64_t images_in_ = 0, paired_ = 0;
   std::optional<tf2::TransformableCallbackHandle> tf_callback_;

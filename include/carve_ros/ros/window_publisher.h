@@ -11,6 +11,7 @@
 #include "carve_ros/core/stream/map_alignment.h"
 #include "carve_ros/core/stream/pipeline.h"
 #include "carve_ros/ros/carve_params.h"
+#include "carve_ros/ros/imu_input.h"
 
 namespace carve_ros {
 
@@ -28,6 +29,8 @@ class WindowPublisher {
 
   // Needed for map -> odom (the robot's odom -> camera at each stamp).
   void setTfBuffer(std::shared_ptr<tf2_ros::Buffer> buffer) { tf_buffer_ = std::move(buffer); }
+  // ~use_imu: the map's up from the accelerometer (borrowed; must outlive the publisher).
+  void setImu(ImuInput* imu) { imu_ = imu; }
   // Returns the wall time spent converting and publishing, in ms.
   double publish(const carve::stream::WindowResult& window,
                  const carve::stream::ScaleEstimate& scale);
@@ -35,7 +38,10 @@ class WindowPublisher {
   void reset();
 
  private:
-  void anchorMap(const carve::stream::WindowResult& window, const std::string& camera_frame);
+  // Fixes the map frame on a chain's first window; returns where its up came from.
+  std::string anchorMap(const carve::stream::WindowResult& window, const std::string& camera_frame);
+  std::optional<Eigen::Vector3d> imuUp(const carve::stream::WindowResult& window,
+                                       const std::string& camera_frame);
   void publishTransform(const Eigen::Isometry3d& T_map_camera, const ros::Time& stamp,
                         const std::string& camera_frame);
   std::string cameraFrame(const carve::stream::FrameOutput& frame) const;
@@ -46,6 +52,7 @@ class WindowPublisher {
       window_pub_;
   tf2_ros::TransformBroadcaster tf_broadcaster_;
   std::shared_ptr<tf2_ros::Buffer> tf_buffer_;
+  ImuInput* imu_ = nullptr;
   carve::stream::MapAnchor anchor_;
   nav_msgs::Path path_;
   ros::Time last_tf_stamp_;

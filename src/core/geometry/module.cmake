@@ -1,5 +1,5 @@
 carve_add_module(geometry DEPS carve_common Eigen3::Eigen)
 file(GLOB _tests CONFIGURE_DEPENDS ${CARVE_SOURCE_DIR}/test/core/geometry/*_test.cpp)
 if(_tests)
-  carve_add_test(carve_geometry_test SOURCES ${_tests} DEPS carve_geometry)
+  carve_add_test(carve_geometry_test SOURCES ${_tests} DEPS carve_geometry opencv_calib3d)
 endif()

@@ -31,6 +31,13 @@ std::optional<double> estimateGroundLevel(const octomap::AbstractOccupancyOcTree
       for (int z = z0; z < z0 + span; ++z) area[z] += static_cast<double>(span) * span;
     }
   });
+  return estimateGroundLevelFromLayers(
+      std::vector<std::pair<int, double>>(area.begin(), area.end()), tree.getResolution(), options);
+}
+
+std::optional<double> estimateGroundLevelFromLayers(const std::vector<std::pair<int, double>>& area,
+                                                    double resolution_m,
+                                                    const GroundLevelOptions& options) {
   if (area.empty()) return std::nullopt;
   double fullest = 0.0;
   for (const auto& [z, a] : area) fullest = std::max(fullest, a);
@@ -42,7 +49,7 @@ std::optional<double> estimateGroundLevel(const octomap::AbstractOccupancyOcTree
     while (next != area.end() && next->first == it->first + 1 && next->second > it->second) {
       it = next++;
     }
-    return (it->first - kTreeCentreKey + 0.5) * tree.getResolution();  // the layer's centre
+    return (it->first - kTreeCentreKey + 0.5) * resolution_m;  // the layer's centre
   }
   return std::nullopt;
 }

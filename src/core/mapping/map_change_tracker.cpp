@@ -35,9 +35,17 @@ void MapChangeTracker::addMetricBox(const Eigen::Vector3d& min_W, const Eigen::V
   addKeyBox(lo, hi, 1);
 }
 
+void MapChangeTracker::addBlocks(const std::uint64_t* block_codes, std::size_t n) {
+  blocks_.insert(blocks_.end(), block_codes, block_codes + n);
+}
+
 MapChanges MapChangeTracker::take() {
   MapChanges changes;
   changes.full = full_;
+  changes.restructured = restructured_;
+  std::sort(blocks_.begin(), blocks_.end());
+  blocks_.erase(std::unique(blocks_.begin(), blocks_.end()), blocks_.end());
+  changes.blocks.swap(blocks_);
   changes.num_updates = num_updates_;
   if (has_box_) {
     for (int i = 0; i < 3; ++i) {
@@ -46,6 +54,7 @@ MapChanges MapChangeTracker::take() {
     }
   }
   full_ = false;
+  restructured_ = false;
   has_box_ = false;
   num_updates_ = 0;
   return changes;

@@ -190,7 +190,8 @@ struct OctomapIntegrator::Workspace {
   explicit Workspace(const Config& config, int threads)
       : caster(config.resolution_m), workers(threads), contexts(threads) {}
 
-  // Fills `update` from one scan using scratch workers[first .. first + count).
+  // Fills `update` from one scan using scratch workers[first .. first + count), in the four
+  // steps below.
   void computeScan(const Config& config, const PointCloud& cloud, const Eigen::Vector3d& origin_W,
                    ScanContext& ctx, int first, int count, ScanUpdate* update);
 
@@ -201,6 +202,24 @@ struct OctomapIntegrator::Workspace {
   std::vector<std::uint64_t> touched;
   std::vector<std::uint64_t> touched_scan;
   std::vector<std::uint64_t> merge_tmp;
+  std::vector<std::uint64_t> changed_blocks;  // MapChanges::blocks of one applyUpdates call
+
+ private:
+  // 1. Classifies the points in parallel chunks (one per worker): hit voxels (with colour sums)
+  // and ray ends (the cells' point sums when discretising).
+  void classifyEndpoints(const Config& config, const PointCloud& cloud,
+                         const octomap::point3d& origin, bool use_color, int first, int count);
+  // 2. Merges the chunks into ctx: the distinct hit voxels and one ray target per cell (or per
+  // point); counts points and rays into update->stats.
+  void mergeEndpoints(const Config& config, bool use_color, std::size_t n, ScanContext& ctx,
+                      int first, int count, ScanUpdate* update);
+  // 3. Casts the rays in parallel chunks; each worker keeps the free voxels it found first that
+  // were not hit, as sorted Morton codes.
+  void castRaysToFreeVoxels(const octomap::point3d& origin, ScanContext& ctx, int first, int count);
+  // 4. Merges the workers' free lists into update->free_codes and sorts the hits (with their
+  // mean colours) into update->occupied_codes.
+  void mergeFreeVoxelsAndSortHits(bool use_color, ScanContext& ctx, int first, int count,
+                                  ScanUpdate* update);
 };
 
 void OctomapIntegrator::Workspace::computeScan(const Config& config, const PointCloud& cloud,
@@ -208,8 +227,17 @@ void OctomapIntegrator::Workspace::computeScan(const Config& config, const Point
                                                int first, int count, ScanUpdate* update) {
   const octomap::point3d origin(static_cast<float>(origin_W.x()), static_cast<float>(origin_W.y()),
                                 static_cast<float>(origin_W.z()));
-  const bool use_confidence = cloud.hasConfidence();
   const bool use_color = config.color && cloud.hasColors();
+  classifyEndpoints(config, cloud, origin, use_color, first, count);
+  mergeEndpoints(config, use_color, cloud.size(), ctx, first, count, update);
+  castRaysToFreeVoxels(origin, ctx, first, count);
+  mergeFreeVoxelsAndSortHits(use_color, ctx, first, count, update);
+}
+
+void OctomapIntegrator::Workspace::classifyEndpoints(const Config& config, const PointCloud& cloud,
+                                                     const octomap::point3d& origin, bool use_color,
+                                                     int first, int count) {
+  const bool use_confidence = cloud.hasConfidence();
   const double max_range = config.max_range_m;
   const std::size_t n = cloud.size();
   // Cell of a ray end: the voxel split `ray_subdivision` times per axis; `kind` keeps hit
@@ -282,7 +310,11 @@ void OctomapIntegrator::Workspace::computeScan(const Config& config, const Point
       }
     }
   });
+}
 
+void OctomapIntegrator::Workspace::mergeEndpoints(const Config& config, bool use_color,
+                                                  std::size_t n, ScanContext& ctx, int first,
+                                                  int count, ScanUpdate* update) {
   // 2. Merge the chunks: distinct hit voxels (with colour sums) and the ray targets.
   ctx.occupied.clear();
   ctx.color_sums.clear();
@@ -327,7 +359,10 @@ void OctomapIntegrator::Workspace::computeScan(const Config& config, const Point
     }
   }
   update->stats.rays = ctx.targets.size();
+}
 
+void OctomapIntegrator::Workspace::castRaysToFreeVoxels(const octomap::point3d& origin,
+                                                        ScanContext& ctx, int first, int count) {
   // 3. Cast the rays in parallel chunks; each thread keeps its distinct free voxels that were
   // not hit, as sorted Morton codes.
   const std::size_t num_targets = ctx.targets.size();
@@ -391,7 +426,11 @@ void OctomapIntegrator::Workspace::computeScan(const Config& config, const Point
     }
     std::sort(w.free_codes.begin(), w.free_codes.end());
   });
+}
 
+void OctomapIntegrator::Workspace::mergeFreeVoxelsAndSortHits(bool use_color, ScanContext& ctx,
+                                                              int first, int count,
+                                                              ScanUpdate* update) {
   // 4. Merge the threads' free lists, and sort the hits.
   update->box = KeyBox{};
   update->free_codes.swap(workers[first].free_codes);
@@ -497,6 +536,8 @@ void OctomapIntegrator::applyUpdates(std::size_t first, std::size_t count) {
     using TreeT = std::remove_reference_t<decltype(tree)>;
     using Node = typename TreeT::NodeType;
     internal::BatchTreeUpdate<Node> batch(&tree);
+    ws.changed_blocks.clear();
+    batch.recordChanges(&ws.changed_blocks, MapChanges::kBlockShift);
     ws.touched.clear();
     for (std::size_t i = first; i < first + count; ++i) {
       const ScanUpdate& u = ws.updates[i];
@@ -513,6 +554,14 @@ void OctomapIntegrator::applyUpdates(std::size_t first, std::size_t count) {
           mergeUnique(&ws.touched, ws.touched_scan, &ws.merge_tmp);
         }
       } else {
+        // octomap's own updates (pruning as they go): every touched block counts as changed.
+        for (const std::vector<std::uint64_t>* codes : {&u.free_codes, &u.occupied_codes}) {
+          for (std::uint64_t code : *codes) {
+            const std::uint64_t block = code >> MapChanges::kBlockShift;
+            if (ws.changed_blocks.empty() || ws.changed_blocks.back() != block)
+              ws.changed_blocks.push_back(block);
+          }
+        }
         for (std::uint64_t code : u.free_codes) {
           tree.updateNode(internal::mortonToKey(code), miss, false);
         }
@@ -534,6 +583,7 @@ void OctomapIntegrator::applyUpdates(std::size_t first, std::size_t count) {
       }
     }
     if (config_.lazy_eval) batch.updateInner(ws.touched.data(), ws.touched.size());
+    changes_.addBlocks(ws.changed_blocks.data(), ws.changed_blocks.size());
   });
 }
 
@@ -542,7 +592,10 @@ void OctomapIntegrator::reset() {
   changes_.markAll();
 }
 
-void OctomapIntegrator::prune() { tree_->prune(); }
+void OctomapIntegrator::prune() {
+  tree_->prune();
+  changes_.markRestructured();
+}
 
 void OctomapIntegrator::clearBoundingBox(const Eigen::Vector3d& min_W,
                                          const Eigen::Vector3d& max_W) {
@@ -554,13 +607,20 @@ void OctomapIntegrator::clearBoundingBox(const Eigen::Vector3d& min_W,
   }
   const octomap::point3d lo(min_W.x(), min_W.y(), min_W.z());
   const octomap::point3d hi(max_W.x(), max_W.y(), max_W.z());
+  std::vector<std::uint64_t>& blocks = workspace_->changed_blocks;
+  blocks.clear();
   internal::visitTree(*tree_, [&](auto& tree) {
     const float free_log_odds = tree.getClampingThresMinLog();
     for (auto it = tree.begin_leafs_bbx(lo, hi), end = tree.end_leafs_bbx(); it != end; ++it) {
+      if (it->getLogOdds() == free_log_odds) continue;
       it->setLogOdds(free_log_odds);
+      const std::uint64_t block =
+          internal::packedToMorton(internal::packKey(it.getIndexKey())) >> MapChanges::kBlockShift;
+      if (blocks.empty() || blocks.back() != block) blocks.push_back(block);
     }
     tree.updateInnerOccupancy();
   });
+  changes_.addBlocks(blocks.data(), blocks.size());
   changes_.addMetricBox(min_W, max_W);
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <thread>
 
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/common/log.h"
@@ -68,7 +69,13 @@ IntegrationStats OctomapMapper::insertKeyframe(KeyframeId id, const PointCloud& 
   std::shared_ptr<const CompressedCloud> compressed =
       store_.compress(dropLowConfidence(cloud_C, config_.integrator.min_confidence), T_W_C);
   const Scan scan{compressed->decode().transformed(T_W_C), T_W_C.translation()};
-  std::lock_guard<std::mutex> lock(mutex_);
+  const auto wait_start = std::chrono::steady_clock::now();
+  std::unique_lock<std::mutex> lock = lockForWriter();
+  const double wait_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - wait_start).count();
+  ++lock_wait_.inserts;
+  lock_wait_.last_wait_s = wait_s;
+  lock_wait_.max_wait_s = std::max(lock_wait_.max_wait_s, wait_s);
   if (store_.contains(id)) {
     throw Error("insertKeyframe: keyframe " + std::to_string(id) +
                 " is already in the map (move it with updatePoses)");
@@ -238,8 +245,32 @@ void OctomapMapper::rebuildLoop() {
   }
 }
 
-void OctomapMapper::reset() {
+std::unique_lock<std::mutex> OctomapMapper::lockForWriter() const {
+  writers_waiting_.fetch_add(1);
+  std::unique_lock<std::mutex> lock(mutex_);
+  writers_waiting_.fetch_sub(1);
+  return lock;
+}
+
+void OctomapMapper::yieldToWriters(std::chrono::milliseconds max_wait) const {
+  const auto deadline = std::chrono::steady_clock::now() + max_wait;
+  while (writers_waiting_.load() > 0 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::yield();
+  }
+}
+
+OctomapMapper::LockWaitStats OctomapMapper::lockWaitStats() const {
   std::lock_guard<std::mutex> lock(mutex_);
+  return lock_wait_;
+}
+
+void OctomapMapper::resetLockWaitStats() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  lock_wait_ = LockWaitStats{};
+}
+
+void OctomapMapper::reset() {
+  std::unique_lock<std::mutex> lock = lockForWriter();
   ++generation_;
   history_base_ = historyEnd();
   history_.clear();
@@ -249,12 +280,12 @@ void OctomapMapper::reset() {
 }
 
 void OctomapMapper::prune() {
-  std::lock_guard<std::mutex> lock(mutex_);
+  std::unique_lock<std::mutex> lock = lockForWriter();
   live_->prune();
 }
 
 void OctomapMapper::clearBoundingBox(const Eigen::Vector3d& min_W, const Eigen::Vector3d& max_W) {
-  std::lock_guard<std::mutex> lock(mutex_);
+  std::unique_lock<std::mutex> lock = lockForWriter();
   live_->clearBoundingBox(min_W, max_W);  // validates the box first
   Op op;
   op.is_clear = true;
@@ -304,6 +335,10 @@ void OctomapMapper::setRebuildHookForTest(std::function<void()> hook) {
 
 MapChanges OctomapMapper::takeChanges() {
   std::lock_guard<std::mutex> lock(mutex_);
+  return takeChangesLocked();
+}
+
+MapChanges OctomapMapper::takeChangesLocked() {
   MapChanges changes = live_->takeChanges();
   if (swapped_since_take_) changes.full = true;
   swapped_since_take_ = false;

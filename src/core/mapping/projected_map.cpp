@@ -51,6 +51,16 @@ double ProjectionConfig::maxZ() const {
   return ground_z_m ? std::min(occupancy_max_z_m, *ground_z_m + max_height_m) : occupancy_max_z_m;
 }
 
+void OccupancyGrid2D::fitToKeys(int min_x, int min_y, int max_x, int max_y) {
+  min_key_x = min_x;
+  min_key_y = min_y;
+  width = max_x - min_x + 1;
+  height = max_y - min_y + 1;
+  origin_W =
+      Eigen::Vector2d((min_x - kTreeMaxVal) * resolution_m, (min_y - kTreeMaxVal) * resolution_m);
+  data.assign(static_cast<std::size_t>(width) * height, kUnknown);
+}
+
 std::int8_t OccupancyGrid2D::valueAt(double x_m, double y_m) const {
   const int x = static_cast<int>(std::floor((x_m - origin_W.x()) / resolution_m));
   const int y = static_cast<int>(std::floor((y_m - origin_W.y()) / resolution_m));
@@ -75,13 +85,7 @@ OccupancyGrid2D projectMap(const octomap::AbstractOccupancyOcTree& tree,
       max_y = std::max<int>(max_y, key[1] + span - 1);
     }
     if (max_x < min_x) return;  // empty map
-    grid.min_key_x = min_x;
-    grid.min_key_y = min_y;
-    grid.width = max_x - min_x + 1;
-    grid.height = max_y - min_y + 1;
-    grid.origin_W = Eigen::Vector2d((min_x - kTreeMaxVal) * grid.resolution_m,
-                                    (min_y - kTreeMaxVal) * grid.resolution_m);
-    grid.data.assign(static_cast<std::size_t>(grid.width) * grid.height, OccupancyGrid2D::kUnknown);
+    grid.fitToKeys(min_x, min_y, max_x, max_y);
     paintLeaves(t, t.begin_leafs(), t.end_leafs(), config, min_x, max_x, min_y, max_y, &grid);
   });
   return grid;

@@ -30,6 +30,9 @@ std::string CameraPath::Config::validate() const {
     error << "camera path radii_m: expected both > 0, got " << radii_m.transpose();
   } else if (!std::isfinite(height_m)) {
     error << "camera path height_m: expected a finite height, got " << height_m;
+  } else if (!std::isfinite(tilt_rad) || !std::isfinite(roll_rad)) {
+    error << "camera path tilt_rad / roll_rad: expected finite angles, got " << tilt_rad << " / "
+          << roll_rad;
   }
   return error.str();
 }
@@ -105,7 +108,12 @@ Eigen::Isometry3d CameraPath::T_W_C(double time_s) const {
   Eigen::Matrix3d R_B_C;
   R_B_C << 0, 0, 1, -1, 0, 0, 0, -1, 0;
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = R_W_B * R_B_C;
+  // The fixed mount: pitch down (optical z towards +y) about x, then roll about z.
+  const Eigen::Matrix3d R_C_mount =
+      (Eigen::AngleAxisd(-config_.tilt_rad, Eigen::Vector3d::UnitX()) *
+       Eigen::AngleAxisd(config_.roll_rad, Eigen::Vector3d::UnitZ()))
+          .toRotationMatrix();
+  T.linear() = R_W_B * R_B_C * R_C_mount;
   T.translation() = Eigen::Vector3d(xy.x(), xy.y(), z);
   return T;
 }

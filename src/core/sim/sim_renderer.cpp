@@ -28,14 +28,16 @@ SimRenderer::SimRenderer(const SimScene& scene, const Config& config)
   if (!error.empty()) throw Error(error);
 }
 
-SimImage SimRenderer::render(const geometry::PinholeCamera& camera,
-                             const Eigen::Isometry3d& T_W_C) const {
+SimImage SimRenderer::render(const geometry::PinholeCamera& camera, const Eigen::Isometry3d& T_W_C,
+                             const geometry::LensDistortion& lens) const {
   if (!camera.valid()) {
     std::ostringstream msg;
     msg << "sim render: expected a valid camera (fx, fy, width, height > 0), got fx=" << camera.fx
         << " fy=" << camera.fy << " " << camera.width << "x" << camera.height;
     throw Error(msg.str());
   }
+  lens.check("sim render lens");
+  const bool distorted = !lens.isIdentity();
   SimImage image;
   image.rgb.create(camera.height, camera.width, CV_8UC3);
   image.depth_m.create(camera.height, camera.width, CV_32FC1);
@@ -45,6 +47,20 @@ SimImage SimRenderer::render(const geometry::PinholeCamera& camera,
   const Eigen::Vector3d origin_W = T_W_C.translation();
   const int n = config_.supersample;
   const double inv_fx = 1.0 / camera.fx, inv_fy = 1.0 / camera.fy;
+
+  // The camera-frame ray (z = 1) of pixel position (u, v); false if the lens has none.
+  auto rayOf = [&](double u, double v, Eigen::Vector3d& d_C) {
+    const Eigen::Vector2d xy_d((u - camera.cx) * inv_fx, (v - camera.cy) * inv_fy);
+    if (!distorted) {
+      d_C = Eigen::Vector3d(xy_d.x(), xy_d.y(), 1.0);
+      return true;
+    }
+    double residual = 0.0;
+    const Eigen::Vector2d xy = lens.undistortNormalised(xy_d, &residual);
+    d_C = Eigen::Vector3d(xy.x(), xy.y(), 1.0);
+    return residual < geometry::LensDistortion::kInverseTolerance;
+  };
+  std::atomic<int> rayless{0};  // pixels the lens has no ray for (an invalid lens for the image)
 
   // Footprint of one pixel on the surface: the basis of the texture band limit.
   auto footprint = [&](const SimHit& hit, const Eigen::Vector3d& d_C, const Eigen::Vector3d& d_W) {
@@ -58,7 +74,8 @@ SimImage SimRenderer::render(const geometry::PinholeCamera& camera,
     auto* depth = image.depth_m.ptr<float>(v);
     auto* surface = config_.surface_ids ? image.surface_id.ptr<std::int32_t>(v) : nullptr;
     for (int u = 0; u < camera.width; ++u) {
-      const Eigen::Vector3d d_C((u - camera.cx) * inv_fx, (v - camera.cy) * inv_fy, 1.0);
+      Eigen::Vector3d d_C;
+      if (!rayOf(u, v, d_C)) ++rayless;
       const Eigen::Vector3d d_W = R_W_C * d_C;
       const auto hit = scene_.raycast(origin_W, d_W);
       Eigen::Vector3f colour = Eigen::Vector3f::Zero();
@@ -74,7 +91,8 @@ SimImage SimRenderer::render(const geometry::PinholeCamera& camera,
         for (int i = 0; i < n; ++i) {
           for (int j = 0; j < n; ++j) {
             const double su = u + (j + 0.5) / n - 0.5, sv = v + (i + 0.5) / n - 0.5;
-            const Eigen::Vector3d s_C((su - camera.cx) * inv_fx, (sv - camera.cy) * inv_fy, 1.0);
+            Eigen::Vector3d s_C;
+            if (!rayOf(su, sv, s_C)) ++rayless;
             const Eigen::Vector3d s_W = R_W_C * s_C;
             const auto sub = scene_.raycast(origin_W, s_W);
             if (sub) colour += scene_.shade(*sub, footprint(*sub, s_C, s_W) / n);
@@ -99,6 +117,12 @@ SimImage SimRenderer::render(const geometry::PinholeCamera& camera,
   for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
   worker();
   for (auto& thread : pool) thread.join();
+  if (rayless > 0) {
+    throw Error("sim render: lens " + std::string(geometry::LensDistortion::modelName(lens.model)) +
+                " has no undistorted ray for " + std::to_string(rayless.load()) +
+                " pixel positions (it folds over inside the image); expected a lens invertible "
+                "over the whole image");
+  }
   return image;
 }
 

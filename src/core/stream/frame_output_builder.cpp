@@ -110,9 +110,10 @@ FrameOutputBuilder::FrameOutputBuilder(const Config& config) : config_(config) {
   }
 }
 
-FrameOutput FrameOutputBuilder::build(const Frame& frame, const engine::FramePrediction& p,
-                                      const Eigen::Isometry3d& T_W_C, double depth_scale,
-                                      const ScaleEstimate& scale) const {
+FrameOutput FrameOutputBuilder::build(
+    const Frame& frame, const engine::FramePrediction& p, const Eigen::Isometry3d& T_W_C,
+    double depth_scale, const ScaleEstimate& scale,
+    const std::optional<geometry::PinholeCamera>& camera_estimated) const {
   if (p.depth.type() != CV_32FC1 || p.depth_conf.type() != CV_32FC1 ||
       p.depth.size() != p.depth_conf.size()) {
     std::ostringstream why;
@@ -130,6 +131,10 @@ FrameOutput FrameOutputBuilder::build(const Frame& frame, const engine::FramePre
   out.T_W_C.translation() *= scale.scale;
   out.camera_network = p.camera;
   out.camera_original = originalCamera(p.camera, p.preprocess);
+  out.calibrated = camera_estimated.has_value();
+  out.camera_estimated = camera_estimated.value_or(p.camera);
+  out.focal_error =
+      out.calibrated && p.camera.fx > 0.0 ? out.camera_estimated.fx / p.camera.fx - 1.0 : 0.0;
 
   // Masks at network resolution.
   const cv::Mat& conf = p.depth_conf;

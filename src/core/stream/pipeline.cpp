@@ -75,6 +75,7 @@ std::string PipelineConfig::validate() const {
   add("alignment", alignment.validate());
   add("output", output.validate());
   add("scale", scale.validate());
+  add("intrinsics", intrinsics.validate());
   if (max_rejected_windows < 0) {
     out += "max_rejected_windows must be >= 0 (0 = never restart), got " +
            std::to_string(max_rejected_windows) + "; ";
@@ -193,6 +194,11 @@ WindowResult Pipeline::runWindow(const Window& window) {
     result.segment = stats_.segment;
   }
 
+  if (const std::string err = checkCalibration(window); !err.empty()) {
+    reject(window, err, &result);  // before the engine: its work would be thrown away
+    return result;
+  }
+
   engine::WindowPrediction prediction;
   try {
     prediction = engine_.predict(window.frames);
@@ -210,6 +216,23 @@ WindowResult Pipeline::runWindow(const Window& window) {
   if (const std::string err = checkPrediction(prediction, window); !err.empty()) {
     reject(window, "invalid prediction: " + err, &result);
     return result;
+  }
+  // Calibrated intrinsics: each calibrated frame's prediction re-expressed for its calibration
+  // before anything (alignment, anchors, scale, outputs) reads its camera, depth or points.
+  std::vector<std::optional<geometry::PinholeCamera>> estimated(window.frames.size());
+  if (config_.intrinsics.mode != IntrinsicsMode::kEstimated) {
+    for (std::size_t i = 0; i < window.frames.size(); ++i) {
+      const auto& calibration = window.frames[i].calibration;
+      if (!calibration || !calibration->valid()) continue;  // kAuto: the network's own
+      try {
+        estimated[i] =
+            applyCalibration(prediction.frames[i], *calibration, config_.intrinsics.depth)
+                .estimated;
+      } catch (const Error& e) {
+        reject(window, "intrinsics: frame " + window.frames[i].name + ": " + e.what(), &result);
+        return result;
+      }
+    }
   }
 
   // Tie the window to the global frame: the first window defines it, a restarted chain is
@@ -291,6 +314,7 @@ WindowResult Pipeline::runWindow(const Window& window) {
       }
     }
     c.mean_confidence = n > 0 ? sum / n : 0.0;
+    c.camera_estimated = estimated[i];
     if (std::find(next_shared.begin(), next_shared.end(), c.keyframe_id) != next_shared.end()) {
       AnchorFrame a;
       a.keyframe_id = c.keyframe_id;
@@ -333,6 +357,17 @@ WindowResult Pipeline::runWindow(const Window& window) {
       [](const FrameOutput& a, const FrameOutput& b) { return a.keyframe_id < b.keyframe_id; });
   result.output_ms = msSince(t_out);
   return result;
+}
+
+std::string Pipeline::checkCalibration(const Window& window) const {
+  if (config_.intrinsics.mode != IntrinsicsMode::kCalibrated) return {};
+  for (const Frame& f : window.frames) {
+    if (!f.calibration || !f.calibration->valid()) {
+      return "intrinsics: calibrated but frame " + f.name +
+             " has no calibration (no valid CameraInfo)";
+    }
+  }
+  return {};
 }
 
 void Pipeline::reject(const Window& window, const std::string& reason, WindowResult* result) {
@@ -397,7 +432,8 @@ void Pipeline::releaseHeld(bool all, WindowResult* result) {
 
 void Pipeline::emit(Candidate& c, WindowResult* result) {
   const ScaleEstimate scale = scale_.estimate();
-  FrameOutput out = builder_.build(c.frame, c.prediction, c.T_W_C, c.depth_scale, scale);
+  FrameOutput out =
+      builder_.build(c.frame, c.prediction, c.T_W_C, c.depth_scale, scale, c.camera_estimated);
   out.keyframe_id = c.keyframe_id;
   out.window_id = c.window_id;
   TrajectoryEntry entry;

@@ -89,5 +89,37 @@ TEST(CameraIntrinsics, SizesMustBeUsable) {
   EXPECT_NE(errorOf(info).find("4000000000x480: aspect ratio"), std::string::npos);
 }
 
+TEST(CameraIntrinsics, RectifiedImagesUseP) {
+  CameraInfoFields info = calibrated();
+  // A rectified camera's P differs from K (image_proc scales it to keep the valid pixels).
+  info.P = {500.0, 0.0, 310.0, 0.0, 0.0, 501.0, 230.0, 0.0, 0.0, 0.0, 1.0, 0.0};
+  const CameraIntrinsics k = checkCameraIntrinsics(info, CameraMatrix::kP);
+  EXPECT_EQ(k.fx, 500.0);
+  EXPECT_EQ(k.fy, 501.0);
+  EXPECT_EQ(k.cx, 310.0);
+  EXPECT_EQ(k.cy, 230.0);
+  EXPECT_EQ(checkCameraIntrinsics(info).fx, 525.0);  // K by default
+  info.P[5] = 0.0;
+  EXPECT_EQ(cameraIntrinsicsProblem(info, CameraMatrix::kP), "P[5] (fy) must be > 0, got 0");
+  EXPECT_EQ(cameraIntrinsicsProblem(info), "");
+}
+
+TEST(CameraIntrinsics, DistortionIsDescribedWhenPresent) {
+  CameraInfoFields info = calibrated();
+  EXPECT_EQ(distortionDescription(info), "plumb_bob distortion D = [0.1, -0.2, 0, 0, 0]");
+  info.D = {0.0, 0.0, 0.0, 0.0, 0.0};
+  EXPECT_EQ(distortionDescription(info), "");
+  info.D.clear();
+  EXPECT_EQ(distortionDescription(info), "");
+  info.D = {0.01};
+  info.distortion_model = "";
+  EXPECT_EQ(distortionDescription(info), "(unnamed) distortion D = [0.01]");
+  EXPECT_TRUE(rectifiableDistortionModel("plumb_bob"));
+  EXPECT_TRUE(rectifiableDistortionModel("rational_polynomial"));
+  EXPECT_TRUE(rectifiableDistortionModel("equidistant"));
+  EXPECT_FALSE(rectifiableDistortionModel("fisheye"));
+  EXPECT_FALSE(rectifiableDistortionModel(""));
+}
+
 }  // namespace
 }  // namespace carve

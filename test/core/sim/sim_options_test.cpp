@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -99,6 +100,52 @@ TEST(SimOptions, ValidateCatchesHandBuiltOptions) {
   o = SimOptions();
   o.fov_deg = 0.5;
   EXPECT_NE(o.validate().find("fov_deg"), std::string::npos);
+}
+
+TEST(SimOptions, DistortionModelsTakeTheirDefaultsAndOwnCoefficients) {
+  using Model = geometry::LensDistortion::Model;
+  EXPECT_EQ(SimOptions().distortion, Model::kNone);
+  EXPECT_TRUE(SimOptions().lensDistortion().isIdentity());
+  const SimOptions webcam = parseSimOptions("distortion=plumb_bob");
+  EXPECT_EQ(webcam.lensDistortion().model, Model::kPlumbBob);
+  EXPECT_EQ(webcam.lensDistortion().coefficients, (std::vector<double>{-0.25, 0.08, 0, 0, 0}));
+  const SimOptions mine = parseSimOptions("k2=0.01,distortion=plumb_bob,p1=0.001,k3=-0.002");
+  EXPECT_EQ(mine.lensDistortion().coefficients,
+            (std::vector<double>{-0.25, 0.01, 0.001, 0, -0.002}));
+  const SimOptions fisheye = parseSimOptions("distortion=equidistant,k1=0.05,k4=-0.001");
+  EXPECT_EQ(fisheye.lensDistortion().model, Model::kEquidistant);
+  EXPECT_EQ(fisheye.lensDistortion().coefficients, (std::vector<double>{0.05, 0, 0, -0.001}));
+}
+
+TEST(SimOptions, LensAndTiltRoundTrip) {
+  for (const char* text :
+       {"distortion=plumb_bob,k1=-0.1234567,p2=0.0003,tilt_deg=15",
+        "distortion=equidistant,k2=0.01,k4=0.002,roll_deg=-7.5", "tilt_deg=-12.25,roll_deg=3"}) {
+    const SimOptions o = parseSimOptions(text);
+    const SimOptions back = parseSimOptions(o.toString());
+    EXPECT_EQ(back.toString(), o.toString()) << text;
+    EXPECT_EQ(back.lensDistortion().coefficients, o.lensDistortion().coefficients) << text;
+    EXPECT_EQ(back.tilt_deg, o.tilt_deg);
+    EXPECT_EQ(back.roll_deg, o.roll_deg);
+  }
+  EXPECT_DOUBLE_EQ(parseSimOptions("tilt_deg=15,roll_deg=-4").tilt_deg, 15.0);
+  EXPECT_DOUBLE_EQ(parseSimOptions("tilt_deg=15,roll_deg=-4").roll_deg, -4.0);
+}
+
+TEST(SimOptions, LensErrorsNameTheKeyAndTheValidChoices) {
+  std::string message = parseError("distortion=fisheye");
+  EXPECT_NE(message.find("none, plumb_bob, equidistant"), std::string::npos) << message;
+  message = parseError("k1=-0.2");  // no model
+  EXPECT_NE(message.find("'k1'"), std::string::npos) << message;
+  message = parseError("distortion=plumb_bob,k4=0.1");
+  EXPECT_NE(message.find("'k4'"), std::string::npos) << message;
+  message = parseError("distortion=equidistant,p1=0.01");
+  EXPECT_NE(message.find("'p1'"), std::string::npos) << message;
+  message = parseError("distortion=plumb_bob,k1=-0.9");  // folds over inside the image
+  EXPECT_NE(message.find("folds over"), std::string::npos) << message;
+  EXPECT_NE(parseError("tilt_deg=75").find("'tilt_deg'"), std::string::npos);
+  EXPECT_NE(parseError("roll_deg=abc").find("'roll_deg'"), std::string::npos);
+  EXPECT_NE(parseError("colour=1").find("tilt_deg"), std::string::npos);
 }
 
 }  // namespace

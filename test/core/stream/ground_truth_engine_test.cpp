@@ -1,6 +1,8 @@
 #include "carve_ros/core/stream/ground_truth_engine.h"
 
+#include <algorithm>
 #include <cmath>
+#include <string>
 
 #include <gtest/gtest.h>
 
@@ -293,6 +295,232 @@ TEST(GroundTruthEngine, ParsesCorruptionAndRejectsBadInput) {
   GroundTruthEngine::Config bad;
   bad.sim3_min_scale = 0.0;
   EXPECT_THROW(GroundTruthEngine{bad}, Error);
+}
+
+// Pins a few outputs of one corrupted window (every key, random Sim(3)) for a fixed seed, so a
+// change to the order or number of draws shows. The values are those of libstdc++'s
+// std::normal_distribution and mt19937_64 (the latter is fixed by the standard).
+TEST(GroundTruthEngine, FixedSeedOutputsArePinned) {
+  GroundTruthEngine::Config config;
+  config.corruption = GroundTruthEngine::Corruption::parse(
+      "depth=0.02,trans=0.01,rot=0.5,fov=0.03,holes=0.05,lowconf=0.1,outliers=0.05,seed=9");
+  GroundTruthEngine engine(config);
+  const auto frames = makeFrames(5, 160, 120, 3);
+  const auto p = engine.predict(frames);
+  const auto& truth = engine.lastWindow();
+  const Eigen::Vector3d t3 = poseOf(p.frames[3]).translation();
+  const cv::Vec3f q = p.frames[4].world_points.at<cv::Vec3f>(50, 70);
+  auto near = [](double expected) { return 1e-9 * std::max(1.0, std::abs(expected)); };
+  EXPECT_NEAR(truth.normalisation_m, 2.5490467750064409, near(2.549));
+  EXPECT_DOUBLE_EQ(truth.fov_factor, 1.03);
+  EXPECT_NEAR(truth.S_out_W.scale, 0.6238964801623138, near(0.62));
+  EXPECT_NEAR(t3.x(), -0.27985495392134352, near(0.28));
+  EXPECT_NEAR(t3.y(), 0.35216610443676216, near(0.35));
+  EXPECT_NEAR(t3.z(), -0.17166097240817077, near(0.17));
+  EXPECT_NEAR(p.frames[2].depth.at<float>(20, 10), 1.40365016, 1e-6);
+  EXPECT_NEAR(p.frames[1].depth.at<float>(77, 133), 1.67164886, 1e-6);
+  EXPECT_FLOAT_EQ(p.frames[4].depth_conf.at<float>(50, 70), 20.0f);
+  EXPECT_NEAR(q[0], -0.45183143, 1e-6);
+  EXPECT_NEAR(q[1], -0.293717802, 1e-6);
+  EXPECT_NEAR(q[2], 0.716095626, 1e-6);
+  EXPECT_NEAR(cv::sum(p.frames[0].depth)[0], 290590.43738955259, 1e-3);
+  EXPECT_NEAR(cv::sum(p.frames[3].depth_conf)[0], 3481740.0995082855, 1e-3);
+}
+
+// Frame k's pose relative to frame 0, as reported (in the output frame) and as true.
+Eigen::Isometry3d reportedRelative(const engine::WindowPrediction& p, std::size_t k) {
+  return poseOf(p.frames[0]).inverse() * poseOf(p.frames[k]);
+}
+Eigen::Isometry3d trueRelative(const std::vector<Frame>& frames, std::size_t k) {
+  return frames[0].ground_truth.T_W_C->inverse() * *frames[k].ground_truth.T_W_C;
+}
+
+TEST(GroundTruthEngine, DriftRotGrowsAcrossTheWindowAboutOneAxis) {
+  GroundTruthEngine::Config config;
+  config.corruption = GroundTruthEngine::Corruption::parse("drift_rot=2,seed=3");
+  EXPECT_TRUE(config.randomSim3());  // drift is corruption: the random Sim(3) is on
+  GroundTruthEngine engine(config);
+  const std::size_t n = 6;
+  std::vector<Eigen::Vector3d> axes;
+  for (int window = 0; window < 3; ++window) {
+    const auto frames = makeFrames(n, 160, 120, 10 * window);
+    const auto p = engine.predict(frames);
+    const auto& truth = engine.lastWindow();
+    EXPECT_NEAR(truth.drift_axis.norm(), 1.0, 1e-12);
+    axes.push_back(truth.drift_axis);
+    for (std::size_t k = 0; k < n; ++k) {
+      const Eigen::Isometry3d reported = reportedRelative(p, k);
+      const Eigen::Isometry3d gt = trueRelative(frames, k);
+      // The extra rotation, measured against the truth in the first camera's frame.
+      const Eigen::Matrix3d extra = reported.linear() * gt.linear().transpose();
+      const Eigen::AngleAxisd aa(extra);
+      const double expected_deg = 2.0 * k / (n - 1);
+      EXPECT_NEAR(aa.angle() * 180.0 / M_PI, expected_deg, 1e-7) << "frame " << k;
+      if (k > 0) {
+        EXPECT_LT((aa.axis() - truth.drift_axis).norm(), 1e-6) << "frame " << k;
+      }
+      // Rotated about the first camera: positions turn with it, their length is kept.
+      const Eigen::Vector3d t_gt = truth.S_out_W.scale * gt.translation();
+      EXPECT_LT((reported.translation() - extra * t_gt).norm(), 1e-9) << "frame " << k;
+      // Depth is each frame's true depth (scaled into the window only).
+      const auto& out = p.frames[k];
+      for (int v = 0; v < out.depth.rows; v += 11) {
+        for (int u = 0; u < out.depth.cols; u += 13) {
+          const float d = gtDepthAt(frames[k], out.preprocess, u, v);
+          if (d > 0.0f) {
+            EXPECT_NEAR(out.depth.at<float>(v, u), truth.S_out_W.scale * d,
+                        1e-5 * truth.S_out_W.scale * d);
+          }
+        }
+      }
+    }
+  }
+  // One axis per window: another window draws another.
+  EXPECT_GT((axes[0] - axes[1]).norm(), 1e-3);
+  EXPECT_GT((axes[1] - axes[2]).norm(), 1e-3);
+}
+
+TEST(GroundTruthEngine, DriftScaleScalesTranslationsAgainstTheDepth) {
+  GroundTruthEngine::Config config;
+  config.corruption = GroundTruthEngine::Corruption::parse("drift_scale=0.05,seed=4");
+  GroundTruthEngine engine(config);
+  int longer = 0, shorter = 0;
+  for (int window = 0; window < 12; ++window) {
+    const auto frames = makeFrames(5, 160, 120, 7 * window);
+    const auto p = engine.predict(frames);
+    const auto& truth = engine.lastWindow();
+    EXPECT_NEAR(std::abs(truth.drift_scale - 1.0), 0.05, 1e-12);
+    (truth.drift_scale > 1.0 ? longer : shorter) += 1;
+    for (std::size_t k = 1; k < frames.size(); ++k) {
+      const Eigen::Isometry3d reported = reportedRelative(p, k);
+      const Eigen::Isometry3d gt = trueRelative(frames, k);
+      // The depth's scale is S_out_W's; the translation's is drift_scale times more.
+      const double ratio =
+          reported.translation().norm() / (truth.S_out_W.scale * gt.translation().norm());
+      EXPECT_NEAR(ratio, truth.drift_scale, 1e-9) << "window " << window << " frame " << k;
+      EXPECT_LT(geometry::rotationDistance(reported.linear(), gt.linear()), 1e-9);
+      const auto& out = p.frames[k];
+      const int u = out.depth.cols / 2, v = out.depth.rows / 2;
+      const float d = gtDepthAt(frames[k], out.preprocess, u, v);
+      ASSERT_GT(d, 0.0f);
+      EXPECT_NEAR(out.depth.at<float>(v, u), truth.S_out_W.scale * d,
+                  1e-5 * truth.S_out_W.scale * d);
+    }
+  }
+  EXPECT_GT(longer, 0);  // the sign is drawn per window
+  EXPECT_GT(shorter, 0);
+}
+
+// The drift keys draw from their own stream: with them at 0 every output is bit-identical to
+// the same keys without them, and with them set the depth, FoV and Sim(3) draws are unchanged.
+TEST(GroundTruthEngine, DriftKeysLeaveTheOtherDrawsAlone) {
+  const std::string base =
+      "depth=0.02,trans=0.01,rot=0.5,fov=0.03,holes=0.05,lowconf=0.1,outliers=0.05,seed=9";
+  const auto frames = makeFrames(5, 160, 120, 3);
+  auto run = [&](const std::string& spec, GroundTruthEngine::WindowTruth* truth) {
+    GroundTruthEngine::Config config;
+    config.corruption = GroundTruthEngine::Corruption::parse(spec);
+    GroundTruthEngine engine(config);
+    auto p = engine.predict(frames);
+    *truth = engine.lastWindow();
+    return p;
+  };
+  GroundTruthEngine::WindowTruth t_base, t_zero, t_drift, t_drift_again;
+  const auto p_base = run(base, &t_base);
+  const auto p_zero = run(base + ",drift_rot=0,drift_scale=0", &t_zero);
+  const auto p_drift = run(base + ",drift_rot=1,drift_scale=0.02", &t_drift);
+  const auto p_again = run(base + ",drift_rot=1,drift_scale=0.02", &t_drift_again);
+  const auto p_other = [&] {
+    GroundTruthEngine::WindowTruth t;
+    return run(
+        "depth=0.02,trans=0.01,rot=0.5,fov=0.03,holes=0.05,lowconf=0.1,outliers=0.05,"
+        "drift_rot=1,drift_scale=0.02,seed=10",
+        &t);
+  }();
+  EXPECT_EQ(t_base.S_out_W.scale, t_drift.S_out_W.scale);
+  EXPECT_EQ(t_base.fov_factor, t_drift.fov_factor);
+  EXPECT_EQ(t_base.normalisation_m, t_drift.normalisation_m);
+  bool drifted = false, other_seed_differs = false;
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    EXPECT_EQ(cv::norm(p_base.frames[i].depth, p_zero.frames[i].depth, cv::NORM_INF), 0.0);
+    EXPECT_EQ(cv::norm(p_base.frames[i].world_points, p_zero.frames[i].world_points, cv::NORM_INF),
+              0.0);
+    EXPECT_TRUE(p_base.frames[i].T_C_W == p_zero.frames[i].T_C_W) << "frame " << i;
+    EXPECT_EQ(cv::norm(p_base.frames[i].depth, p_drift.frames[i].depth, cv::NORM_INF), 0.0);
+    EXPECT_EQ(cv::norm(p_base.frames[i].depth_conf, p_drift.frames[i].depth_conf, cv::NORM_INF),
+              0.0);
+    EXPECT_TRUE(p_drift.frames[i].T_C_W == p_again.frames[i].T_C_W) << "frame " << i;
+    EXPECT_EQ(
+        cv::norm(p_drift.frames[i].world_points, p_again.frames[i].world_points, cv::NORM_INF),
+        0.0);
+    drifted |= !p_base.frames[i].T_C_W.isApprox(p_drift.frames[i].T_C_W, 1e-6);
+    other_seed_differs |= !p_drift.frames[i].T_C_W.isApprox(p_other.frames[i].T_C_W, 1e-6);
+  }
+  EXPECT_TRUE(drifted);
+  EXPECT_TRUE(other_seed_differs);
+  EXPECT_EQ(t_drift.drift_axis, t_drift_again.drift_axis);
+}
+
+TEST(GroundTruthEngine, DriftKeysParseValidateAndRoundTrip) {
+  const auto c = GroundTruthEngine::Corruption::parse(
+      "depth=0.02,rot=0.5,drift_rot=0.123456789,drift_scale=0.02,seed=5");
+  EXPECT_DOUBLE_EQ(c.drift_rot_deg, 0.123456789);
+  EXPECT_DOUBLE_EQ(c.drift_scale_rel, 0.02);
+  EXPECT_TRUE(GroundTruthEngine::Corruption::parse("drift_rot=0.5").any());
+  EXPECT_TRUE(GroundTruthEngine::Corruption::parse("drift_scale=0.01").any());
+  EXPECT_FALSE(GroundTruthEngine::Corruption::parse("drift_rot=0,drift_scale=0").any());
+  // Every field survives toString -> parse exactly.
+  GroundTruthEngine::Corruption all;
+  all.depth_rel_noise = 0.1 + 0.2;  // not short in decimal
+  all.trans_noise_m = 0.01;
+  all.rot_noise_deg = 1.0 / 3.0;
+  all.fov_rel_error = 0.03;
+  all.holes_fraction = 0.05;
+  all.low_conf_fraction = 0.1;
+  all.outlier_fraction = 0.05;
+  all.drift_rot_deg = 0.123456789;
+  all.drift_scale_rel = 0.02;
+  all.seed = 12345678901234ULL;
+  const std::string text = all.toString();
+  EXPECT_NE(text.find("drift_rot=0.123456789"), std::string::npos) << text;
+  EXPECT_NE(text.find("drift_scale=0.02"), std::string::npos) << text;
+  const auto back = GroundTruthEngine::Corruption::parse(text);
+  EXPECT_EQ(back.depth_rel_noise, all.depth_rel_noise);
+  EXPECT_EQ(back.trans_noise_m, all.trans_noise_m);
+  EXPECT_EQ(back.rot_noise_deg, all.rot_noise_deg);
+  EXPECT_EQ(back.fov_rel_error, all.fov_rel_error);
+  EXPECT_EQ(back.holes_fraction, all.holes_fraction);
+  EXPECT_EQ(back.low_conf_fraction, all.low_conf_fraction);
+  EXPECT_EQ(back.outlier_fraction, all.outlier_fraction);
+  EXPECT_EQ(back.drift_rot_deg, all.drift_rot_deg);
+  EXPECT_EQ(back.drift_scale_rel, all.drift_scale_rel);
+  EXPECT_EQ(back.seed, all.seed);
+  // Out of range: the message names the key.
+  for (const std::string bad :
+       {"drift_rot=-1", "drift_rot=91", "drift_scale=-0.1", "drift_scale=0.5", "drift_rot=nan"}) {
+    const std::string key = bad.substr(0, bad.find('='));
+    try {
+      GroundTruthEngine::Corruption::parse(bad);
+      ADD_FAILURE() << bad << ": expected carve::Error";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(key), std::string::npos) << e.what();
+    }
+  }
+  try {
+    GroundTruthEngine::Corruption::parse("drift=1");
+    FAIL() << "expected carve::Error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("drift_rot"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("drift_scale"), std::string::npos) << e.what();
+  }
+  GroundTruthEngine::Config config;
+  config.corruption.drift_scale_rel = 0.7;
+  try {
+    GroundTruthEngine engine(config);
+    FAIL() << "expected carve::Error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("drift_scale"), std::string::npos) << e.what();
+  }
 }
 
 TEST(GroundTruthEngine, MissingGroundTruthIsAnError) {

@@ -8,6 +8,9 @@
 
 #include "ate.h"
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/eval/video_depth_metrics.h"
+#include "carve_ros/core/geometry/umeyama.h"
+#include "carve_ros/core/geometry/unprojection.h"
 #include "synthetic_scene.h"
 
 namespace carve::stream {
@@ -299,6 +302,160 @@ TEST(Pipeline, ProcessReturnsAtMostTheWindowsAskedFor) {
   ASSERT_EQ(rest.size(), 1u);
   EXPECT_EQ(rest[0].window_id, 2);
   EXPECT_TRUE(pipeline.process(1).empty());
+}
+
+}  // namespace
+}  // namespace carve::stream
+
+namespace carve::stream {
+namespace {
+
+// Video-depth abs-rel (one median scale for the run) of the outputs against the scene.
+double depthAbsRel(const std::vector<FrameOutput>& outputs, const testing::SyntheticScene& scene) {
+  std::vector<cv::Mat> gt, pred;
+  for (const auto& o : outputs) {
+    gt.push_back(scene.depth(static_cast<int>(o.index)));
+    pred.push_back(o.depth);
+  }
+  return eval::evaluateDepth(gt, pred, eval::DepthAlignment::kSequence).abs_rel;
+}
+
+StreamRun runIntrinsics(const testing::SyntheticScene& scene, IntrinsicsMode mode,
+                        CalibratedDepth depth, bool with_calibration) {
+  testing::Corruption corruption;
+  corruption.fov_error = 0.2;  // uniform in +-20 % per window
+  corruption.depth_noise = 0.01;
+  testing::SyntheticEngine engine(scene, corruption, 7);
+  PipelineConfig config = smallConfig();
+  config.intrinsics.mode = mode;
+  config.intrinsics.depth = depth;
+  Pipeline pipeline(config, engine);
+  return runAll(pipeline, scene, 40, [&](Frame& f) {
+    if (with_calibration) f.calibration = scene.camera();
+  });
+}
+
+// RMS 3D error of the outputs' points (depth unprojected with the output camera and pose)
+// against the scene's, after one Sim(3) fit over all pairs, relative to the mean distance:
+// the cloud's error, which a wrong camera makes worse even where the depth is right.
+double pointError(const std::vector<FrameOutput>& outputs, const testing::SyntheticScene& scene) {
+  std::vector<Eigen::Vector3d> est, gt;
+  for (const auto& o : outputs) {
+    const int k = static_cast<int>(o.index);
+    const cv::Mat truth = scene.depth(k);
+    for (int v = 0; v < o.depth.rows; v += 6) {
+      for (int u = 0; u < o.depth.cols; u += 6) {
+        const float d = o.depth.at<float>(v, u);
+        if (!geometry::validDepth(d)) continue;
+        est.push_back(o.T_W_C * (o.camera.ray(u, v) * d));
+        gt.push_back(scene.pose(k) * (scene.camera().ray(u, v) * truth.at<float>(v, u)));
+      }
+    }
+  }
+  Eigen::Matrix3Xd a(3, est.size()), b(3, gt.size());
+  for (std::size_t i = 0; i < est.size(); ++i) {
+    a.col(i) = est[i];
+    b.col(i) = gt[i];
+  }
+  const auto S = geometry::umeyama(a, b, geometry::UmeyamaMode::kSim3);
+  if (!S) return std::nan("");
+  double sum = 0.0, dist = 0.0;
+  for (Eigen::Index i = 0; i < a.cols(); ++i) {
+    sum += (b.col(i) - S->apply(a.col(i))).squaredNorm();
+    dist += (b.col(i) - scene.pose(0).translation()).norm();
+  }
+  return std::sqrt(sum / a.cols()) / (dist / a.cols());
+}
+
+TEST(PipelineIntrinsics, CalibrationFixesAWrongNetworkFov) {
+  testing::SyntheticScene scene;
+  const StreamRun estimated =
+      runIntrinsics(scene, IntrinsicsMode::kEstimated, CalibratedDepth::kKeepDepth, true);
+  const StreamRun calibrated =
+      runIntrinsics(scene, IntrinsicsMode::kCalibrated, CalibratedDepth::kKeepDepth, true);
+  const StreamRun ratio =
+      runIntrinsics(scene, IntrinsicsMode::kCalibrated, CalibratedDepth::kFocalRatio, true);
+  ASSERT_EQ(estimated.outputs.size(), 40u);
+  ASSERT_EQ(calibrated.outputs.size(), 40u);
+  ASSERT_EQ(ratio.outputs.size(), 40u);
+  for (const auto& r : calibrated.results) EXPECT_FALSE(r.rejected) << r.reason;
+  double max_error = 0.0;
+  for (const auto& o : calibrated.outputs) {
+    EXPECT_TRUE(o.calibrated);
+    // The published camera is the calibration (the scene's preprocessing is the identity).
+    EXPECT_NEAR(o.camera.fx, scene.camera().fx, 1e-9);
+    EXPECT_NEAR(o.camera.cy, scene.camera().cy, 1e-9);
+    EXPECT_NEAR(o.camera_original.fy, scene.camera().fy, 1e-9);
+    EXPECT_NEAR(o.focal_error, o.camera_estimated.fx / scene.camera().fx - 1.0, 1e-12);
+    max_error = std::max(max_error, std::abs(o.focal_error));
+  }
+  EXPECT_GT(max_error, 0.02);  // the engine's estimate is reported, not the calibration
+  EXPECT_LE(max_error, 0.2 + 1e-9);
+  for (const auto& o : estimated.outputs) {
+    EXPECT_FALSE(o.calibrated);
+    EXPECT_EQ(o.focal_error, 0.0);
+  }
+  const double abs_rel_estimated = depthAbsRel(estimated.outputs, scene);
+  const double abs_rel_calibrated = depthAbsRel(calibrated.outputs, scene);
+  const double abs_rel_ratio = depthAbsRel(ratio.outputs, scene);
+  const double points_estimated = pointError(estimated.outputs, scene);
+  const double points_calibrated = pointError(calibrated.outputs, scene);
+  const double points_ratio = pointError(ratio.outputs, scene);
+  const double ate_estimated = ateOf(estimated.outputs, scene, true);
+  const double ate_calibrated = ateOf(calibrated.outputs, scene, true);
+  const double ate_ratio = ateOf(ratio.outputs, scene, true);
+  std::cout << "[ intrinsics ] estimated / keep_depth / focal_ratio: abs-rel " << abs_rel_estimated
+            << " / " << abs_rel_calibrated << " / " << abs_rel_ratio << "; point error "
+            << points_estimated << " / " << points_calibrated << " / " << points_ratio << "; ATE "
+            << ate_estimated << " / " << ate_calibrated << " / " << ate_ratio << "\n";
+  // This engine's depth is right and only its camera is wrong: keep_depth keeps the depth
+  // (no worse than the 1 % noise) and fixes the geometry; focal_ratio moves the depth off.
+  EXPECT_LT(abs_rel_calibrated, 1.02 * abs_rel_estimated);
+  EXPECT_LT(points_calibrated, 0.5 * points_estimated);
+  EXPECT_LT(ate_calibrated, 2.0 * ate_estimated + 1e-3);
+  EXPECT_GT(points_ratio, points_calibrated);
+  EXPECT_GT(ate_ratio, ate_calibrated);
+}
+
+TEST(PipelineIntrinsics, CalibratedWithoutCalibrationRejectsNamingTheFrame) {
+  testing::SyntheticScene scene;
+  testing::SyntheticEngine engine(scene, {}, 1);
+  PipelineConfig config = smallConfig();
+  config.intrinsics.mode = IntrinsicsMode::kCalibrated;
+  Pipeline pipeline(config, engine);
+  const StreamRun run = runAll(pipeline, scene, 8);
+  ASSERT_FALSE(run.results.empty());
+  EXPECT_TRUE(run.results[0].rejected);
+  EXPECT_EQ(run.results[0].reason,
+            "intrinsics: calibrated but frame synthetic/0 has no calibration (no valid "
+            "CameraInfo)");
+  EXPECT_TRUE(run.outputs.empty());
+  EXPECT_EQ(engine.calls(), 0);  // rejected before the engine ran
+}
+
+TEST(PipelineIntrinsics, AutoWithoutCalibrationIsEstimated) {
+  testing::SyntheticScene scene;
+  const StreamRun estimated =
+      runIntrinsics(scene, IntrinsicsMode::kEstimated, CalibratedDepth::kKeepDepth, false);
+  const StreamRun automatic =
+      runIntrinsics(scene, IntrinsicsMode::kAuto, CalibratedDepth::kKeepDepth, false);
+  ASSERT_EQ(automatic.outputs.size(), estimated.outputs.size());
+  ASSERT_FALSE(automatic.outputs.empty());
+  for (std::size_t i = 0; i < automatic.outputs.size(); ++i) {
+    const FrameOutput& a = automatic.outputs[i];
+    const FrameOutput& e = estimated.outputs[i];
+    EXPECT_FALSE(a.calibrated);
+    EXPECT_EQ(a.focal_error, 0.0);
+    EXPECT_EQ(a.camera.fx, e.camera.fx);
+    EXPECT_EQ(a.camera_estimated.fx, a.camera.fx);
+    EXPECT_TRUE(a.T_W_C.isApprox(e.T_W_C, 1e-12));
+    EXPECT_EQ(cv::norm(a.depth, e.depth, cv::NORM_INF), 0.0);
+  }
+  // With a calibration, auto uses it.
+  const StreamRun calibrated =
+      runIntrinsics(scene, IntrinsicsMode::kAuto, CalibratedDepth::kKeepDepth, true);
+  ASSERT_FALSE(calibrated.outputs.empty());
+  EXPECT_TRUE(calibrated.outputs.front().calibrated);
 }
 
 }  // namespace

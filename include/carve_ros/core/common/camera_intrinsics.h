@@ -27,13 +27,29 @@ struct CameraIntrinsics {
   int height = 0;
 };
 
+// Which matrix of a CameraInfo describes the images that come with it: K for raw images (the
+// distortion D still applies), P for images rectified by image_proc (REP 104: the rectified
+// image's camera is P's left 3x3; D no longer applies).
+enum class CameraMatrix { kK, kP };
+
 // Empty when the CameraInfo gives usable intrinsics, else the first problem, naming the field:
 // width and height > 0 and within kMaxImagePixels / kMaxImageAspectRatio; every entry of K, P
-// and D finite; fx = K[0] and fy = K[4] > 0 (an uncalibrated camera publishes K = 0). The
-// distortion model is not checked: the intrinsics are used as a pinhole camera.
-std::string cameraIntrinsicsProblem(const CameraInfoFields& info);
+// and D finite; fx and fy of the chosen matrix > 0 (an uncalibrated camera publishes K = 0).
+// The distortion model is not checked here: see distortionDescription().
+std::string cameraIntrinsicsProblem(const CameraInfoFields& info,
+                                    CameraMatrix matrix = CameraMatrix::kK);
 
 // The intrinsics of a CameraInfo; throws carve::Error "camera_info: <problem>" unless usable.
-CameraIntrinsics checkCameraIntrinsics(const CameraInfoFields& info);
+CameraIntrinsics checkCameraIntrinsics(const CameraInfoFields& info,
+                                       CameraMatrix matrix = CameraMatrix::kK);
+
+// Empty when the images are undistorted as they are (D empty or all zero), else e.g.
+// "plumb_bob distortion D = [-0.25, 0.08, 0, 0, 0]" for the warning that raw distorted images
+// are being used as a pinhole camera.
+std::string distortionDescription(const CameraInfoFields& info);
+
+// plumb_bob, rational_polynomial and equidistant: the models image_geometry (and so
+// image_proc/rectify) can undo in this ROS version.
+bool rectifiableDistortionModel(const std::string& model);
 
 }  // namespace carve

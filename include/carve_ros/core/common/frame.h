@@ -26,6 +26,9 @@ struct Frame {
   cv::Mat rgb;                // CV_8UC3, RGB channel order
   std::string name;           // source name for reports (file name, "seq/000123")
   FrameGroundTruth ground_truth;
+  // Calibrated camera of rgb (CameraInfo, a dataset's intrinsics), at the rgb resolution; used
+  // when the pipeline's intrinsics mode asks for it.
+  std::optional<geometry::PinholeCamera> calibration;
 };
 
 }  // namespace carve

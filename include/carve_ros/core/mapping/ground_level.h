@@ -30,4 +30,11 @@ struct GroundLevelOptions {
 std::optional<double> estimateGroundLevel(const octomap::AbstractOccupancyOcTree& tree,
                                           const GroundLevelOptions& options = {});
 
+// The same estimate from the occupied area per layer: (z key, area in finest cells) pairs with
+// area > 0, ascending z key (what estimateGroundLevel gathers from the tree; an incremental
+// renderer keeps it up to date instead).
+std::optional<double> estimateGroundLevelFromLayers(
+    const std::vector<std::pair<int, double>>& layer_areas, double resolution_m,
+    const GroundLevelOptions& options = {});
+
 }  // namespace carve::mapping

@@ -1,5 +1,7 @@
 #pragma once
 
+#include <atomic>
+#include <chrono>
 #include <condition_variable>
 #include <cstddef>
 #include <cstdint>
@@ -82,8 +84,8 @@ class OctomapMapper {
   void reset();  // empties the map and the store, abandons a running rebuild
   // octomap's prune of the live tree: less memory, the same voxels (every leaf keeps its
   // log-odds; integration expands pruned nodes where updates reach them). Takes the lock for one
-  // pass over the tree; reports no change to takeChanges(). A rebuild's new tree is not pruned
-  // until the next call.
+  // pass over the tree; hasChanges() stays false (no voxel changed) and the next takeChanges()
+  // says `restructured`. A rebuild's new tree is not pruned until the next call.
   void prune();
   // octomap_server's ~clear_bbx; recorded, so a rebuild clears the box again at the same point.
   void clearBoundingBox(const Eigen::Vector3d& min_W, const Eigen::Vector3d& max_W);
@@ -98,6 +100,16 @@ class OctomapMapper {
   MapChanges takeChanges();
   bool hasChanges() const;  // cheap: whether takeChanges() would report anything
 
+  // How long insertKeyframe waited for the map lock (readers such as a renderer, a rebuild's
+  // swap), since construction or the last resetLockWaitStats().
+  struct LockWaitStats {
+    std::uint64_t inserts = 0;
+    double max_wait_s = 0.0;
+    double last_wait_s = 0.0;
+  };
+  LockWaitStats lockWaitStats() const;
+  void resetLockWaitStats();
+
   // Runs fn(const OctomapIntegrator&) under the map lock (renderings, serialisation): the map
   // does not change meanwhile. Keep it short: it blocks insertKeyframe.
   template <typename Fn>
@@ -105,6 +117,19 @@ class OctomapMapper {
     std::lock_guard<std::mutex> lock(mutex_);
     return fn(static_cast<const OctomapIntegrator&>(*live_));
   }
+
+  // Runs fn(const OctomapIntegrator&, MapChanges) under the map lock, with the changes taken
+  // since the last take in the same lock hold (so the map fn sees is exactly the one those
+  // changes lead to). For incremental renderers (IncrementalMapRenderer).
+  template <typename Fn>
+  decltype(auto) withMapAndChanges(Fn&& fn) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return fn(static_cast<const OctomapIntegrator&>(*live_), takeChangesLocked());
+  }
+  // Returns once no insertKeyframe / clearBoundingBox / reset / prune is waiting for the lock
+  // (or after `max_wait`): a reader that locks the map in slices calls it between slices, so
+  // writers are not starved by a reader that unlocks and relocks at once.
+  void yieldToWriters(std::chrono::milliseconds max_wait = std::chrono::milliseconds(200)) const;
 
   // Tests only: called on the rebuild thread, without the lock, after the rebuild has replayed
   // the history it started from and before it replays what came meanwhile and swaps the trees
@@ -121,6 +146,9 @@ class OctomapMapper {
   };
 
   void rebuildLoop();
+  MapChanges takeChangesLocked();
+  // Locks mutex_ for a writer: counted in writers_waiting_ while it waits.
+  std::unique_lock<std::mutex> lockForWriter() const;
   // Applies ops [begin, end) (absolute step numbers) to `target`, with clouds and poses looked
   // up under the lock; steps discarded meanwhile (dropped keyframes) are skipped.
   bool replay(std::uint64_t begin, std::uint64_t end, std::uint64_t generation,
@@ -134,6 +162,8 @@ class OctomapMapper {
 
   mutable std::mutex mutex_;
   mutable std::condition_variable cv_;
+  mutable std::atomic<int> writers_waiting_{0};
+  LockWaitStats lock_wait_;  // under mutex_
   std::unique_ptr<OctomapIntegrator> live_;
   KeyframeCloudStore store_;
   std::deque<Op> history_;

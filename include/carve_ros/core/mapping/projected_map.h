@@ -33,6 +33,10 @@ struct OccupancyGrid2D {
   // Grid extent in octree keys (internal bookkeeping for incremental updates).
   int min_key_x = 0;
   int min_key_y = 0;
+
+  // Sizes the grid to span octree keys [min_x, max_x] x [min_y, max_y], every cell unknown
+  // (resolution_m must be set).
+  void fitToKeys(int min_x, int min_y, int max_x, int max_y);
 };
 
 // Which leaves project: those reaching into octomap_server's (occupancy_min_z, occupancy_max_z)

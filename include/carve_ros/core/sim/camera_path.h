@@ -24,6 +24,8 @@ class CameraPath {
     double pitch_rad = -0.2;                              // mean pitch (negative = looking down)
     double pitch_sway_rad = 0.08;                         // pitch oscillation amplitude
     double roll_sway_rad = 0.03;
+    double tilt_rad = 0.0;  // fixed extra pitch down about the camera's x axis
+    double roll_rad = 0.0;  // fixed extra roll about the optical axis (right-handed, z forward)
     std::string validate() const;
   };
 

@@ -3,6 +3,7 @@
 #include <cstdint>
 #include <string>
 
+#include "carve_ros/core/geometry/lens_distortion.h"
 #include "carve_ros/core/geometry/pinhole_camera.h"
 
 namespace carve::sim {
@@ -19,7 +20,15 @@ PathKind parsePathKind(const std::string& name);
 
 // Everything the built-in scene dataset is made from. The option string names the fields:
 // "frames=60,width=640,height=480,fov_deg=60,fx=0,fps=30,speed=0.5,path=orbit,seed=0,
-// supersample=1,threads=0".
+// supersample=1,threads=0,distortion=none,tilt_deg=0,roll_deg=0".
+//
+// Lens distortion: distortion=plumb_bob takes k1,k2,p1,p2,k3 and distortion=equidistant takes
+// k1,k2,k3,k4 (CameraInfo D order, OpenCV conventions: geometry::LensDistortion). A coefficient
+// left out takes the model's default when the string is parsed: plumb_bob k1=-0.25, k2=0.08,
+// p1=p2=k3=0 (a typical webcam's barrel, 11 % at the corners of a 60 degree image);
+// equidistant k1..k4 = 0 (the ideal f * theta fisheye lens). Each pixel is rendered along the
+// ray of its undistorted normalised coordinate, so the image looks like that lens's; camera()
+// stays the pinhole K (CameraInfo K = P with this D).
 struct SimOptions {
   int frames = 60;
   int width = 640;
@@ -32,16 +41,27 @@ struct SimOptions {
   std::uint32_t seed = 0;  // varies the textures
   int supersample = 1;     // n x n rays per pixel for rgb; depth always from the centre ray
   int threads = 0;         // render threads; 0 = one per hardware thread
+  geometry::LensDistortion::Model distortion = geometry::LensDistortion::Model::kNone;
+  double k1 = 0.0, k2 = 0.0, p1 = 0.0, p2 = 0.0, k3 = 0.0, k4 = 0.0;  // only the model's own
+  double tilt_deg = 0.0;  // extra pitch down about the camera's x axis (on top of the path's)
+  double roll_deg = 0.0;  // extra roll about the optical axis (right-handed about z forward)
 
   std::string validate() const;  // empty = ok, else names the offending key
 
   // Centred principal point: cx = (width - 1) / 2, pixel centres at integer coordinates.
   geometry::PinholeCamera camera() const;
 
-  // The canonical option string (every key, in the order above); parse(toString()) == *this.
+  // The lens of the rendered images (model none = an ideal pinhole).
+  geometry::LensDistortion lensDistortion() const;
+
+  // The canonical option string (every key in the order above, of k1..k4 / p1, p2 only the
+  // model's own); parse(toString()) == *this.
   std::string toString() const;
 
   static const char* validKeys();  // "frames, width, ..." for error messages
+
+ private:
+  std::string validateDistortion() const;  // validate()'s lens part
 };
 
 // Parses "key=value,key=value" (empty = defaults). Throws carve::Error naming an unknown key

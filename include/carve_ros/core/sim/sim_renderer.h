@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
+#include "carve_ros/core/geometry/lens_distortion.h"
 #include "carve_ros/core/geometry/pinhole_camera.h"
 #include "carve_ros/core/sim/sim_scene.h"
 
@@ -33,8 +34,12 @@ class SimRenderer {
   SimRenderer(const SimScene& scene, const Config& config);
 
   // T_W_C maps camera optical-frame points (z forward, x right, y down) into the world.
-  // Throws carve::Error for an invalid camera.
-  SimImage render(const geometry::PinholeCamera& camera, const Eigen::Isometry3d& T_W_C) const;
+  // With a lens, pixel (u, v) looks along the ray (x, y, 1) with (x, y) =
+  // lens.undistortNormalised(((u - cx) / fx, (v - cy) / fy)): the image is what a camera with
+  // pinhole K and that distortion sees; depth_m stays the z-depth of each pixel's own ray.
+  // Throws carve::Error for an invalid camera or lens, or a lens without a ray for some pixel.
+  SimImage render(const geometry::PinholeCamera& camera, const Eigen::Isometry3d& T_W_C,
+                  const geometry::LensDistortion& lens = {}) const;
 
   const SimScene& scene() const { return scene_; }
 

@@ -21,9 +21,17 @@ struct FrameOutput {
 
   Eigen::Isometry3d T_W_C = Eigen::Isometry3d::Identity();  // camera (optical) -> global
 
+  // The calibrated camera when `calibrated`, else the network's estimate.
   geometry::PinholeCamera camera;           // of depth/confidence/mask/rgb below
   geometry::PinholeCamera camera_network;   // at the network's resolution
   geometry::PinholeCamera camera_original;  // the source image's (crop/resize undone)
+  // Calibrated intrinsics (PipelineConfig::intrinsics): the prediction was re-expressed for the
+  // frame's calibration. camera_estimated is the network's own camera at network resolution
+  // (= camera_network when not calibrated); focal_error = its fx / the calibrated fx - 1, both
+  // at network resolution (0 when not calibrated).
+  bool calibrated = false;
+  geometry::PinholeCamera camera_estimated;
+  double focal_error = 0.0;
 
   cv::Mat depth;        // CV_32FC1; NaN where invalid (and where masked, if configured)
   cv::Mat confidence;   // CV_32FC1 depth confidence (>= 1 for the network)

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <array>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -44,10 +45,12 @@ class FrameOutputBuilder {
   explicit FrameOutputBuilder(const Config& config);
 
   // T_W_C: the frame's pose in chain units; depth_scale: chain units per window unit (the
-  // window's Sim(3) scale). Output units = chain units * scale.scale.
+  // window's Sim(3) scale). Output units = chain units * scale.scale. camera_estimated: set when
+  // the prediction was re-expressed for a calibration (applyCalibration()): the network's own
+  // camera, reported as FrameOutput::camera_estimated / focal_error.
   FrameOutput build(const Frame& frame, const engine::FramePrediction& prediction,
-                    const Eigen::Isometry3d& T_W_C, double depth_scale,
-                    const ScaleEstimate& scale) const;
+                    const Eigen::Isometry3d& T_W_C, double depth_scale, const ScaleEstimate& scale,
+                    const std::optional<geometry::PinholeCamera>& camera_estimated = {}) const;
 
  private:
   struct RemapTable {

@@ -28,6 +28,11 @@ namespace carve::stream {
 //   with depth + camera); confidences synthetic (see Config).
 // Optional corruption, deterministic per seed and window (the window's first frame index and
 // size), and a random per-window Sim(3) on top (on by default whenever any corruption is set).
+// Per-frame noise (trans, rot, depth) does not accumulate much when windows are chained; the
+// drift keys err per window in the smooth, systematic way a network does: the poses bend away
+// from the truth across the window (drift_rot) and its translations are too long or too short
+// for its depth (drift_scale), while the depth stays that of each frame's true camera. They draw
+// from a stream of their own, so setting them leaves every other draw as it was.
 class GroundTruthEngine : public WindowEngine {
  public:
   struct Corruption {
@@ -38,13 +43,21 @@ class GroundTruthEngine : public WindowEngine {
     double holes_fraction = 0.0;     // 14x14 patches whose depth is unknown: filled, conf floor
     double low_conf_fraction = 0.0;  // patches with extra depth error (x U(0.7, 1.3)), low conf
     double outlier_fraction = 0.0;   // patches with gross error (x U(0.5, 2)) and normal conf
+    // Per window, in the first camera's frame L: frame k of n is rotated about L's origin by
+    // k / (n - 1) * drift_rot degrees, about one axis drawn per window (frame 0 stays exact).
+    double drift_rot_deg = 0.0;
+    // Per window: translations in L times (1 +- drift_scale), the sign drawn per window; depth
+    // is not scaled, so the trajectory's scale disagrees with the depth's by that factor.
+    double drift_scale_rel = 0.0;
     std::uint64_t seed = 0;
 
     bool any() const;
     std::string validate() const;
-    // "depth=0.02,trans=0.01,rot=0.5,fov=0.03,holes=0.05,lowconf=0.1,outliers=0.05,seed=N"
-    // plus "sim3=0|1" (returned through `random_sim3`); "" = exact. Throws carve::Error naming
-    // an unknown key (listing the valid ones) or a bad value.
+    // "depth=0.02,trans=0.01,rot=0.5,fov=0.03,holes=0.05,lowconf=0.1,outliers=0.05,
+    // drift_rot=0.5,drift_scale=0.02,seed=N" plus "sim3=0|1" (returned through `random_sim3`);
+    // "" = exact. Throws carve::Error naming an unknown key (listing the valid ones) or a bad
+    // value. toString() writes every key but sim3, each number in the fewest digits that parse
+    // back to it.
     static Corruption parse(const std::string& text, std::optional<bool>* random_sim3 = nullptr);
     std::string toString() const;
   };
@@ -71,6 +84,8 @@ class GroundTruthEngine : public WindowEngine {
     double normalisation_m = 1.0;  // mean point distance divided out (metres)
     double fov_factor = 1.0;       // reported fov / true fov
     geometry::Sim3 S_out_W;        // maps metric world points to the reported window frame
+    Eigen::Vector3d drift_axis = Eigen::Vector3d::UnitZ();  // unit, in the first camera's frame
+    double drift_scale = 1.0;  // reported translations / true ones, relative to the depth
   };
 
   explicit GroundTruthEngine(const Config& config);

@@ -30,24 +30,37 @@ class MapAnchor {
   explicit MapAnchor(MapAlignment mode) : mode_(mode) {}
 
   // Fixes the anchor when `window` starts a chain (or nothing is anchored yet). kGravity: up from
-  // the window's camera axes, snapped to its horizontal surfaces. kOdom: T_odom_C of the
-  // window's first output frame; without it the chain is anchored by gravity and false returned.
+  // `up_in_first_camera` when given (an accelerometer's, see geometry/accelerometer_gravity.h:
+  // a unit-or-not vector in the optical frame of the window's first output frame), else from the
+  // window's camera axes, snapped to its horizontal surfaces; x is the first camera's viewing
+  // direction made horizontal either way. kOdom: T_odom_C of the window's first output frame;
+  // without it the chain is anchored by gravity (the same up sources) and false returned.
+  // Throws carve::Error for an up vector that is not finite or has zero length.
   bool observe(const WindowResult& window,
-               const std::optional<Eigen::Isometry3d>& T_odom_first_camera = std::nullopt);
+               const std::optional<Eigen::Isometry3d>& T_odom_first_camera = std::nullopt,
+               const std::optional<Eigen::Vector3d>& up_in_first_camera = std::nullopt);
   bool anchored() const { return T_map_chain_.has_value(); }
   // Identity until anchored.
   Eigen::Isometry3d T_map_chain() const;
   MapAlignment mode() const { return mode_; }
   // Horizontal-surface normals that confirmed the last gravity estimate (0: poses only).
   int supportingNormals() const { return supporting_normals_; }
-  void reset() { T_map_chain_.reset(); }
+  // Where the anchor's up came from: "imu" (observe's up vector), "images" (camera axes and
+  // horizontal surfaces), or "none" (not anchored, or anchored without gravity: camera, odom).
+  const std::string& upSource() const { return up_source_; }
+  void reset() {
+    T_map_chain_.reset();
+    up_source_ = "none";
+  }
 
  private:
-  void anchorToGravity(const WindowResult& window);
+  void anchorToGravity(const WindowResult& window,
+                       const std::optional<Eigen::Vector3d>& up_in_first_camera);
 
   MapAlignment mode_;
   std::optional<Eigen::Isometry3d> T_map_chain_;
   int supporting_normals_ = 0;
+  std::string up_source_ = "none";
 };
 
 }  // namespace carve::stream

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "carve_ros/core/common/frame.h"
+#include "carve_ros/core/stream/calibration.h"
 #include "carve_ros/core/stream/frame_buffer.h"
 #include "carve_ros/core/stream/frame_output.h"
 #include "carve_ros/core/stream/frame_output_builder.h"
@@ -36,6 +37,10 @@ struct PipelineConfig {
   WindowAlignerConfig alignment;
   FrameOutputConfig output;
   MetricScaleConfig scale;
+  // Intrinsics: the network's own camera, or each frame's calibration (Frame::calibration),
+  // applied to the window's prediction right after the engine and before alignment (see
+  // applyCalibration()). kCalibrated rejects a window with a frame without a valid calibration.
+  IntrinsicsConfig intrinsics;
   OverlapPolicy overlap_policy = OverlapPolicy::kFirst;
   // Recovery: after this many consecutive rejected windows (any reason) the chain restarts
   // from the newest keyframes instead of aligning forever against stale shared frames (a
@@ -142,12 +147,15 @@ class Pipeline {
     int window_id = 0;
     std::int64_t keyframe_id = 0;
     double mean_confidence = 0.0;
+    std::optional<geometry::PinholeCamera> camera_estimated;  // set when calibrated
   };
 
   WindowResult runWindow(const Window& window);
   // Rolls the window back, or restarts the chain after too many rejections in a row.
   void reject(const Window& window, const std::string& reason, WindowResult* result);
   // S_W_L of a restarted chain's first window: its first camera at the old chain's newest pose.
+  // Empty, or why the window cannot get the calibration kCalibrated asks for.
+  std::string checkCalibration(const Window& window) const;
   geometry::Sim3 placeRestartedChain(const engine::WindowPrediction& prediction) const;
   void emit(Candidate& candidate, WindowResult* result);
   void releaseHeld(bool all, WindowResult* result);

@@ -3,6 +3,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <type_traits>
+#include <vector>
 
 #include <octomap/ColorOcTree.h>
 #include <octomap/OcTree.h>
@@ -26,6 +27,13 @@ class BatchTreeUpdate {
 
   explicit BatchTreeUpdate(Tree* tree) : tree_(tree) {}
 
+  // From now on, apply() appends code >> shift for every leaf it creates or whose log-odds or
+  // colour it changes (consecutive repeats collapsed; null = no recording).
+  void recordChanges(std::vector<std::uint64_t>* changed, unsigned shift) {
+    changed_ = changed;
+    changed_shift_ = shift;
+  }
+
   // `colors` (may be null) is parallel to `codes`: averaged into ColorOcTree leaves like
   // ColorOcTree::averageNodeColor.
   void apply(const std::uint64_t* codes, std::size_t n, float log_odds_update,
@@ -39,6 +47,7 @@ class BatchTreeUpdate {
       const octomap::OcTreeKey key = mortonToKey(codes[0]);
       NODE* leaf = tree_->updateNode(key, log_odds_update, true);
       if (colors) setColor(leaf, colors[0]);
+      noteChange(codes[0]);
       ++codes;
       if (colors) ++colors;
       --n;
@@ -75,8 +84,22 @@ class BatchTreeUpdate {
   void descend(NODE* node, unsigned depth, bool just_created, const std::uint64_t* begin,
                const std::uint64_t* end) {
     if (depth == kDepth) {
-      tree_->updateNodeLogOdds(node, update_);
-      if (colors_base_) setColor(node, colors_base_[begin - codes_base_]);
+      if (changed_ == nullptr) {
+        tree_->updateNodeLogOdds(node, update_);
+        if (colors_base_) setColor(node, colors_base_[begin - codes_base_]);
+        return;
+      }
+      const float value = node->getLogOdds();
+      bool changed = just_created;
+      if constexpr (std::is_same_v<NODE, octomap::ColorOcTreeNode>) {
+        const octomap::ColorOcTreeNode::Color color = node->getColor();
+        tree_->updateNodeLogOdds(node, update_);
+        if (colors_base_) setColor(node, colors_base_[begin - codes_base_]);
+        changed = changed || node->getColor() != color;
+      } else {
+        tree_->updateNodeLogOdds(node, update_);
+      }
+      if (changed || node->getLogOdds() != value) noteChange(*begin);
       return;
     }
     if (!tree_->nodeHasChildren(node) && !just_created) {
@@ -121,7 +144,15 @@ class BatchTreeUpdate {
     if constexpr (std::is_same_v<NODE, octomap::ColorOcTreeNode>) node->updateColorChildren();
   }
 
+  void noteChange(std::uint64_t code) {
+    if (changed_ == nullptr) return;
+    const std::uint64_t block = code >> changed_shift_;
+    if (changed_->empty() || changed_->back() != block) changed_->push_back(block);
+  }
+
   Tree* tree_;
+  std::vector<std::uint64_t>* changed_ = nullptr;
+  unsigned changed_shift_ = 0;
   float update_ = 0.0f;
   const std::uint64_t* codes_base_ = nullptr;
   const Rgb* colors_base_ = nullptr;
