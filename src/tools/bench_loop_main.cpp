@@ -5,6 +5,12 @@
 //
 //   scripts/carve bench loop [--sizes 100,1000,10000] [--loop-every 50] [--loss cauchy]
 //                            [--dense-max 100] [--threads 1] [--seed 1]
+//   scripts/carve bench loop --revisits DATASET_SPEC [--naive-max 60]
+//
+// --revisits: the revisit detector on every frame of a dataset as a keyframe (use the spec's
+// stride=N): descriptor time per keyframe, detection (ranking + geometric checks) per keyframe,
+// time per check, and accepted revisits; the baseline in the same run is the naive search, the
+// geometric check against every earlier keyframe, on the first --naive-max keyframes.
 //
 // Per size, three solves of the same graph:
 //   live   the graph grown as a live run grows it: every --loop-every windows the new windows
@@ -27,6 +33,8 @@
 #include <cstdio>
 #include <ctime>
 #include <iostream>
+#include <memory>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <string>
@@ -35,8 +43,10 @@
 #include <nlohmann/json.hpp>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/dataset/dataset.h"
 #include "carve_ros/core/geometry/rotation.h"
 #include "carve_ros/core/loop/pose_graph.h"
+#include "carve_ros/core/loop/revisit_detector.h"
 
 namespace {
 
@@ -171,7 +181,93 @@ std::vector<int> parseSizes(const std::string& text) {
   return sizes;
 }
 
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+int runRevisits(const std::string& spec, int naive_max) {
+  using carve::loop::RevisitConfig;
+  const std::unique_ptr<carve::dataset::Dataset> dataset = carve::dataset::openDataset(spec);
+  const RevisitConfig config;
+  std::optional<carve::geometry::PinholeCamera> camera;
+  if (dataset->size() > 0) camera = dataset->frame(0).ground_truth.camera;
+  carve::loop::RevisitDetector detector(config, camera);
+  const carve::loop::KeyframeDescriptorExtractor extractor(config.descriptor);
+  std::vector<carve::loop::KeyframeFeatures> naive_features;
+  std::vector<double> descriptor_ms, detect_ms, check_ms, naive_ms;
+  int accepted = 0;
+  for (std::size_t i = 0; i < dataset->size(); ++i) {
+    const carve::Frame frame = dataset->frame(i);
+    const double start = threadCpuMs();
+    const carve::loop::RevisitResult result =
+        detector.addAndDetect(static_cast<std::int64_t>(i), frame.stamp_ns, frame.rgb);
+    detect_ms.push_back(threadCpuMs() - start);
+    descriptor_ms.push_back(detector.lastDescriptorTime_s() * 1e3);
+    accepted += static_cast<int>(result.accepted.size());
+    for (const auto* list : {&result.accepted, &result.rejected}) {
+      for (const auto& c : *list) check_ms.push_back(c.check_time_s * 1e3);
+    }
+    if (static_cast<int>(i) < naive_max) {
+      // The naive search: the geometric check against every earlier keyframe.
+      const double naive_start = threadCpuMs();
+      carve::loop::KeyframeFeatures features = extractor.compute(frame.rgb).features;
+      for (const auto& earlier : naive_features) {
+        carve::loop::checkGeometry(features, earlier, config, camera);
+      }
+      naive_ms.push_back(threadCpuMs() - naive_start);
+      naive_features.push_back(std::move(features));
+    }
+  }
+  const std::size_t n_naive = naive_ms.size();
+  const double detect_first = n_naive ? [&] {
+    double sum = 0.0;
+    for (std::size_t i = 0; i < n_naive; ++i) sum += detect_ms[i];
+    return sum / n_naive;
+  }() : 0.0;
+  const double naive_mean = n_naive ? [&] {
+    double sum = 0.0;
+    for (double v : naive_ms) sum += v;
+    return sum / n_naive;
+  }() : 0.0;
+  std::printf("%s: %zu keyframes, %d revisits accepted\n", dataset->description().c_str(),
+              dataset->size(), accepted);
+  std::printf(
+      "descriptor %.2f ms (median, the calling thread's CPU), detection %.2f ms per keyframe, %.2f "
+      "ms per check "
+      "(%zu checks)\n",
+      median(descriptor_ms), median(detect_ms), median(check_ms), check_ms.size());
+  std::printf(
+      "first %zu keyframes: detector %.1f ms per keyframe vs naive all-pairs check %.1f ms "
+      "(%.1fx)\n",
+      n_naive, detect_first, naive_mean, detect_first > 0 ? naive_mean / detect_first : 0.0);
+  nlohmann::json j;
+  j["bench"] = "loop_revisits";
+  j["dataset"] = dataset->description();
+  j["keyframes"] = dataset->size();
+  j["accepted"] = accepted;
+  j["descriptor_ms"] = median(descriptor_ms);
+  j["detect_ms"] = median(detect_ms);
+  j["check_ms"] = median(check_ms);
+  j["checks"] = check_ms.size();
+  j["memory_bytes"] = detector.memoryBytes();
+  j["naive"] = {
+      {"keyframes", n_naive}, {"detector_ms", detect_first}, {"all_pairs_ms", naive_mean}};
+  std::printf("%s\n", j.dump().c_str());
+  return 0;
+}
+
 int run(int argc, char** argv) {
+  for (int i = 1; i + 1 < argc; ++i) {
+    if (std::string(argv[i]) == "--revisits") {
+      int naive_max = 60;
+      for (int k = 1; k + 1 < argc; ++k) {
+        if (std::string(argv[k]) == "--naive-max") naive_max = std::stoi(argv[k + 1]);
+      }
+      return runRevisits(argv[i + 1], naive_max);
+    }
+  }
   std::string sizes_text = "100,1000,10000", loss = "cauchy";
   int loop_every = 50, dense_max = 100, threads = 1;
   unsigned seed = 1;
@@ -195,7 +291,8 @@ int run(int argc, char** argv) {
       seed = static_cast<unsigned>(std::stoul(value()));
     } else if (a == "-h" || a == "--help") {
       std::cout << "usage: carve_bench_loop [--sizes 100,1000,10000] [--loop-every 50] "
-                   "[--loss cauchy] [--dense-max 100] [--threads 1] [--seed 1]\n";
+                   "[--loss cauchy] [--dense-max 100] [--threads 1] [--seed 1]\n"
+                   "       carve_bench_loop --revisits DATASET_SPEC [--naive-max 60]\n";
       return 0;
     } else {
       throw carve::Error("carve_bench_loop: unknown option '" + a + "'");

@@ -16,3 +16,6 @@ carve_add_tool(carve_bench_loop SOURCES ${CARVE_SOURCE_DIR}/src/tools/bench_loop
 # The bench's smoke (the full run, 100 to 10,000 windows, is a tool: README "Performance").
 add_test(NAME tools_bench_loop_smoke COMMAND carve_bench_loop --sizes 100 --dense-max 0)
 set_tests_properties(tools_bench_loop_smoke PROPERTIES LABELS tools TIMEOUT 120)
+add_test(NAME tools_bench_loop_revisits_smoke
+         COMMAND carve_bench_loop --revisits sim:frames=12,width=160,height=120 --naive-max 4)
+set_tests_properties(tools_bench_loop_revisits_smoke PROPERTIES LABELS tools TIMEOUT 120)
