@@ -39,30 +39,32 @@ InputSynchronizer::InputSynchronizer(ros::NodeHandle& nh, const CarveNodeletConf
       tf_buffer_(std::move(tf_buffer)),
       health_(health),
       on_frame_(std::move(on_frame)),
-      log_name_(std::move(log_name)) {
+      log_name_(std::move(log_name)),
+      camera_matrix_(config.rectified ? carve::CameraMatrix::kP : carve::CameraMatrix::kK),
+      pairing_tolerance_s_(
+          std::max(needs_.depth ? config.depth_sync_tolerance_s : 0.0,
+                   needs_.camera_info ? config.camera_info_sync_tolerance_s : 0.0)) {
   if (needs_.pose && tf_buffer_) {
     tf_callback_ = tf_buffer_->addTransformableCallback(
         [this](tf2::TransformableRequestHandle request, const std::string&, const std::string&,
                ros::Time, tf2::TransformableResult result) { onTransformable(request, result); });
   }
   // The pairing first: a message must find it in place.
-  const double tolerance =
-      std::max(needs_.depth ? config_.depth_sync_tolerance_s : 0.0,
-               needs_.camera_info ? config_.camera_info_sync_tolerance_s : 0.0);
+  const ros::Duration tolerance(pairing_tolerance_s_);
   if (needs_.depth && needs_.camera_info) {
     image_depth_info_sync_ = std::make_unique<message_filters::Synchronizer<ImageDepthInfoPolicy>>(
         ImageDepthInfoPolicy(10), valid_images_, valid_depths_, valid_infos_);
-    image_depth_info_sync_->setMaxIntervalDuration(ros::Duration(tolerance));
+    image_depth_info_sync_->setMaxIntervalDuration(tolerance);
     image_depth_info_sync_->registerCallback(&InputSynchronizer::onSet, this);
   } else if (needs_.depth) {
     image_depth_sync_ = std::make_unique<message_filters::Synchronizer<ImageDepthPolicy>>(
         ImageDepthPolicy(10), valid_images_, valid_depths_);
-    image_depth_sync_->setMaxIntervalDuration(ros::Duration(tolerance));
+    image_depth_sync_->setMaxIntervalDuration(tolerance);
     image_depth_sync_->registerCallback(&InputSynchronizer::onImageDepth, this);
   } else if (needs_.camera_info) {
     image_info_sync_ = std::make_unique<message_filters::Synchronizer<ImageInfoPolicy>>(
         ImageInfoPolicy(10), valid_images_, valid_infos_);
-    image_info_sync_->setMaxIntervalDuration(ros::Duration(tolerance));
+    image_info_sync_->setMaxIntervalDuration(tolerance);
     image_info_sync_->registerCallback(&InputSynchronizer::onImageInfo, this);
   } else {
     valid_images_.registerCallback(
@@ -127,11 +129,7 @@ void InputSynchronizer::colourIn(const sensor_msgs::ImageConstPtr& image) try {
     drop(image_topic_, e.what());
     return;
   }
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    ++images_in_;
-  }
-  valid_images_.add(image);
+  admitImage(image);
 } catch (const std::exception& e) {
   health_.noteError(std::string("image callback: ") + e.what());
 }
@@ -145,14 +143,18 @@ void InputSynchronizer::compressedColourIn(const sensor_msgs::CompressedImageCon
     drop(image_topic_, e.what());
     return;
   }
+  // Decoded once into an rgb8 message: from here on it is a raw image like any other.
+  admitImage(toRgbImage(rgb, image->header));
+} catch (const std::exception& e) {
+  health_.noteError(std::string("compressed image callback: ") + e.what());
+}
+
+void InputSynchronizer::admitImage(const sensor_msgs::ImageConstPtr& image) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     ++images_in_;
   }
-  // Decoded once into an rgb8 message: from here on it is a raw image like any other.
-  valid_images_.add(toRgbImage(rgb, image->header));
-} catch (const std::exception& e) {
-  health_.noteError(std::string("compressed image callback: ") + e.what());
+  valid_images_.add(image);
 }
 
 void InputSynchronizer::depthIn(const sensor_msgs::ImageConstPtr& depth) try {
@@ -183,11 +185,12 @@ void InputSynchronizer::compressedDepthIn(const sensor_msgs::CompressedImageCons
 void InputSynchronizer::cameraInfoIn(const sensor_msgs::CameraInfoConstPtr& info) try {
   carve::geometry::PinholeCamera camera;
   try {
-    camera = cameraOf(*info);
+    camera = fromCameraInfo(*info, camera_matrix_);
   } catch (const std::exception& e) {
     drop(info_topic_, e.what());
     return;
   }
+  warnAboutDistortion(*info);
   health_.setCalibratedCamera(camera);
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -198,12 +201,9 @@ void InputSynchronizer::cameraInfoIn(const sensor_msgs::CameraInfoConstPtr& info
   health_.noteError(std::string("camera_info callback: ") + e.what());
 }
 
-carve::geometry::PinholeCamera InputSynchronizer::cameraOf(const sensor_msgs::CameraInfo& info) {
-  const carve::CameraInfoFields fields = cameraInfoFields(info);
-  const carve::geometry::PinholeCamera camera =
-      fromCameraInfo(info, config_.rectified ? carve::CameraMatrix::kP : carve::CameraMatrix::kK);
+void InputSynchronizer::warnAboutDistortion(const sensor_msgs::CameraInfo& info) {
   std::string warning;
-  const std::string distortion = carve::distortionDescription(fields);
+  const std::string distortion = carve::distortionDescription(cameraInfoFields(info));
   if (config_.rectified && !distortion.empty() &&
       !carve::rectifiableDistortionModel(info.distortion_model)) {
     warning = info_topic_ + " has " + distortion +
@@ -219,7 +219,6 @@ carve::geometry::PinholeCamera InputSynchronizer::cameraOf(const sensor_msgs::Ca
     health_.setCameraWarning(warning);
     if (!warning.empty()) ROS_WARN_NAMED(log_name_, "%s", warning.c_str());
   }
-  return camera;
 }
 
 void InputSynchronizer::onSet(const sensor_msgs::ImageConstPtr& image,
@@ -232,9 +231,7 @@ void InputSynchronizer::onSet(const sensor_msgs::ImageConstPtr& image,
       ++paired_;
       unpaired = images_in_ - std::min(images_in_, paired_);
     }
-    health_.notePairing(unpaired, partners_,
-                        std::max(depth ? config_.depth_sync_tolerance_s : 0.0,
-                                 info ? config_.camera_info_sync_tolerance_s : 0.0));
+    health_.notePairing(unpaired, partners_, pairing_tolerance_s_);
   }
   carve::Frame frame;
   if (!assemble(*image, depth.get(), info.get(), &frame)) return;
@@ -272,7 +269,8 @@ bool InputSynchronizer::assemble(const sensor_msgs::Image& image, const sensor_m
   frame->stamp_ns = static_cast<std::int64_t>(image.header.stamp.toNSec());
   frame->name = image.header.frame_id.empty() ? "carve_camera_optical" : image.header.frame_id;
   if (info) {
-    frame->ground_truth.camera = cameraOf(*info);  // validated on arrival
+    // Checked (and warned about) on arrival: only valid ones are paired.
+    frame->ground_truth.camera = fromCameraInfo(*info, camera_matrix_);
   } else {
     std::lock_guard<std::mutex> lock(mutex_);
     frame->ground_truth.camera = camera_;

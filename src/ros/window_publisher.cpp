@@ -44,7 +44,7 @@ std::string WindowPublisher::cameraFrame(const carve::stream::FrameOutput& frame
 
 std::optional<Eigen::Vector3d> WindowPublisher::imuUp(const carve::stream::WindowResult& window,
                                                       const std::string& camera_frame) {
-  if (!imu_ || anchor_.mode() == carve::stream::MapAlignment::kCamera) return std::nullopt;
+  if (!imu_) return std::nullopt;
   std::string why;
   std::optional<Eigen::Vector3d> up = imu_->upInFirstCamera(window, camera_frame, &why);
   if (!up) {
@@ -74,11 +74,12 @@ std::string WindowPublisher::anchorMap(const carve::stream::WindowResult& window
                      config_.odom_frame.c_str(), camera_frame.c_str(), e.what());
     }
   }
-  anchor_.observe(window, T_odom_camera, imuUp(window, camera_frame));
-  if (!anchor_.anchored()) return "";
   // kOdom without odometry at the first frame falls back to gravity.
   const bool levelled = anchor_.mode() == carve::stream::MapAlignment::kGravity ||
                         (anchor_.mode() == carve::stream::MapAlignment::kOdom && !T_odom_camera);
+  anchor_.observe(window, T_odom_camera,
+                  levelled ? imuUp(window, camera_frame) : std::optional<Eigen::Vector3d>());
+  if (!anchor_.anchored()) return "";
   const std::string source =
       levelled ? anchor_.upSource() : carve::stream::mapAlignmentName(anchor_.mode());
   const Eigen::Vector3d up = anchor_.T_map_chain().linear().transpose().col(2);

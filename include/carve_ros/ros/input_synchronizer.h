@@ -18,6 +18,7 @@
 #include <sensor_msgs/Image.h>
 #include <tf2_ros/buffer.h>
 
+#include "carve_ros/core/common/camera_intrinsics.h"
 #include "carve_ros/core/common/frame.h"
 #include "carve_ros/ros/carve_params.h"
 #include "carve_ros/ros/health_monitor.h"
@@ -90,9 +91,10 @@ class InputSynchronizer {
   // Converts and validates; false (counted) when the set must be dropped.
   bool assemble(const sensor_msgs::Image& image, const sensor_msgs::Image* depth,
                 const sensor_msgs::CameraInfo* info, carve::Frame* frame);
-  // The camera of a valid CameraInfo (K, or P when rectified); warns once per change of its
-  // distortion. Throws carve::Error when the message is unusable.
-  carve::geometry::PinholeCamera cameraOf(const sensor_msgs::CameraInfo& info);
+  // Counts a valid colour image and hands it to the pairing.
+  void admitImage(const sensor_msgs::ImageConstPtr& image);
+  // Warns (log + diagnostics) once per change of a CameraInfo's unhandled distortion.
+  void warnAboutDistortion(const sensor_msgs::CameraInfo& info);
   void completeWithPose(carve::Frame&& frame, const std_msgs::Header& header);
   void onTransformable(tf2::TransformableRequestHandle request, tf2::TransformableResult result);
   void deliver(carve::Frame&& frame, const std_msgs::Header& header);
@@ -106,6 +108,8 @@ class InputSynchronizer {
   HealthMonitor& health_;
   FrameCallback on_frame_;
   const std::string log_name_;
+  const carve::CameraMatrix camera_matrix_;  // K, or P for images rectified by image_proc
+  const double pairing_tolerance_s_;         // the widest tolerance of the pairing in use
 
   using ImageDepthPolicy =
       message_filters::sync_policies::ApproximateTime<sensor_msgs::Image, sensor_msgs::Image>;
