@@ -11,19 +11,16 @@
 
 namespace {
 constexpr const char* kTarget = "bag";
-carve::fuzz::ScratchFile* scratch = nullptr;
 }  // namespace
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
   carve::fuzz::silenceCoreLog();
-  scratch = new carve::fuzz::ScratchFile(kTarget);
-  std::atexit([] { delete scratch; });
   return 0;
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   carve::dataset::BagDataset::Config config;
-  config.file = scratch->write(data, size);
+  config.file = carve::fuzz::scratchFile(kTarget).write(data, size);
   carve::fuzz::expectOnlyCarveErrors(kTarget, [&] {
     const carve::dataset::BagDataset bag(config);
     const std::size_t frames = std::min<std::size_t>(bag.size(), 16);

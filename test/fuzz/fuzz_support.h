@@ -45,6 +45,12 @@ class ScratchFile {
   std::string path_;
 };
 
+// The process's scratch file for `target`: made on first use, removed at normal exit.
+inline const ScratchFile& scratchFile(const std::string& target) {
+  static const ScratchFile file(target);
+  return file;
+}
+
 // A property the code under test promises was broken: a finding, reported like a crash.
 [[noreturn]] inline void violated(const char* target, const std::string& what) {
   std::fprintf(stderr, "==carve-fuzz== %s: property violated: %s\n", target, what.c_str());

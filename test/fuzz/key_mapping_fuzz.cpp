@@ -10,7 +10,6 @@
 
 namespace {
 constexpr const char* kTarget = "key_mapping";
-carve::fuzz::ScratchFile* scratch = nullptr;
 
 bool startsWith(const std::string& s, const std::string& prefix) {
   return s.compare(0, prefix.size(), prefix) == 0;
@@ -19,13 +18,11 @@ bool startsWith(const std::string& s, const std::string& prefix) {
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
   carve::fuzz::silenceCoreLog();
-  scratch = new carve::fuzz::ScratchFile(kTarget);
-  std::atexit([] { delete scratch; });
   return 0;
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  const std::string& path = scratch->write(data, size);
+  const std::string& path = carve::fuzz::scratchFile(kTarget).write(data, size);
   carve::fuzz::expectOnlyCarveErrors(kTarget, [&] {
     const auto mapping = carve::engine::KeyMapping::fromJsonFile(path);
     // apply(): the longest matching rename prefix (the first of equal length) is replaced.

@@ -10,18 +10,15 @@
 
 namespace {
 constexpr const char* kTarget = "safetensors";
-carve::fuzz::ScratchFile* scratch = nullptr;
 }  // namespace
 
 extern "C" int LLVMFuzzerInitialize(int*, char***) {
   carve::fuzz::silenceCoreLog();
-  scratch = new carve::fuzz::ScratchFile(kTarget);
-  std::atexit([] { delete scratch; });
   return 0;
 }
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
-  const std::string& path = scratch->write(data, size);
+  const std::string& path = carve::fuzz::scratchFile(kTarget).write(data, size);
   carve::fuzz::expectOnlyCarveErrors(kTarget, [&] {
     const auto file = carve::engine::SafetensorsFile::open(path);
     std::uint64_t total = 0;

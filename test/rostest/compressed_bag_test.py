@@ -41,15 +41,16 @@ def bad_compressed(bag_file):
 
 
 def topic_rate_bytes(bag_file, topic):
-    """Bytes per second of one topic's serialised messages over the bag's duration."""
-    total, count = 0, 0
+    """(bytes per second, bytes per message) of one topic's serialised messages; the rate is
+    taken over the bag's duration, which spans count - 1 frame intervals."""
+    sizes = []
     with rosbag.Bag(bag_file) as bag:
         for _, raw, _ in bag.read_messages(topics=[topic], raw=True):
-            total += len(raw[1])
-            count += 1
+            sizes.append(len(raw[1]))
         duration = bag.get_end_time() - bag.get_start_time()
-    rate = count / duration * (count - 1) / count if count > 1 else 1.0
-    return total / max(count, 1) * rate, total / max(count, 1)
+    per_message = sum(sizes) / max(len(sizes), 1)
+    frame_rate = (len(sizes) - 1) / duration if len(sizes) > 1 else 1.0
+    return per_message * frame_rate, per_message
 
 
 class CompressedBagTest(unittest.TestCase):

@@ -7,20 +7,15 @@
 #include <vector>
 
 #include "carve_ros/core/common/error.h"
+#include "raw_image_fields.h"
 
 namespace carve {
 namespace {
 
 ImageLayout layoutOf(const std::string& encoding, std::uint32_t width, std::uint32_t height,
                      std::uint32_t step, std::size_t data_size, bool big_endian = false) {
-  RawImageFields f;
-  f.encoding = encoding;
-  f.width = width;
-  f.height = height;
-  f.step = step;
-  f.data_size = data_size;
-  f.is_bigendian = big_endian;
-  return checkImageLayout(f, ImageUse::kAny);
+  return checkImageLayout(
+      test::rawImageFields(encoding, width, height, step, data_size, big_endian), ImageUse::kAny);
 }
 
 bool equal(const cv::Mat& a, const cv::Mat& b) {
