@@ -4,7 +4,7 @@ find_package(PCL REQUIRED COMPONENTS common)  # "common" only: a bare find_packa
 # Debian has no octomap_msgs: use it when present, else our identical carve_ros/Octomap.
 find_package(octomap_msgs QUIET)
 
-add_message_files(DIRECTORY msg FILES Window.msg Octomap.msg)
+add_message_files(DIRECTORY msg FILES Window.msg Octomap.msg MapCorrection.msg)
 add_service_files(DIRECTORY srv FILES SaveMap.srv BoundingBoxQuery.srv)
 generate_messages(DEPENDENCIES std_msgs geometry_msgs sensor_msgs)
 
@@ -27,6 +27,11 @@ macro(carve_ros_build_ros_layer)
     target_include_directories(carve_nodelets SYSTEM PUBLIC ${octomap_msgs_INCLUDE_DIRS})
   endif()
   add_dependencies(carve_nodelets ${PROJECT_NAME}_generate_messages_cpp ${catkin_EXPORTED_TARGETS})
+  # ~loop_closure: the loop module exists when Ceres was found (src/core/loop/module.cmake).
+  if(TARGET carve_loop)
+    target_link_libraries(carve_nodelets PUBLIC carve_loop)
+    target_compile_definitions(carve_nodelets PRIVATE CARVE_HAVE_LOOP_CLOSURE)
+  endif()
 
   # ROS tools run through scripts/carve (they need ROS libraries, unlike src/tools).
   if(TARGET carve_dataset)

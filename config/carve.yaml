@@ -34,6 +34,8 @@ time_jump_back_s: 1.0
 depth_sync_tolerance_s: 0.02
 max_rejected_windows: 3
 max_path_length: 10000
+# Loop closure: revisits re-measured by the engine, path/TF/map corrected (map_correction)
+loop_closure: true
 # Streaming (GPU: window_size 16, window_overlap 4)
 window_size: 8
 window_overlap: 2

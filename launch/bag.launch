@@ -19,6 +19,8 @@
   <arg name="rate" default="1.0"/>
   <arg name="delay" default="3.0"/>     <!-- seconds for the nodelets to load before playing -->
   <arg name="loop" default="false"/>
+  <!-- false: the pipeline only; the caller plays the bag with its clock (a test that makes it) -->
+  <arg name="play" default="true"/>
   <arg name="octomap" default="true"/>
   <arg name="rviz" default="false"/>
   <arg name="params" default="$(find carve_ros)/config/carve.yaml"/>
@@ -45,8 +47,10 @@
     <arg name="params" value="$(arg params)"/>
   </include>
 
-  <node unless="$(arg loop)" pkg="rosbag" type="play" name="player" output="screen"
-        args="--clock --delay=$(arg delay) --rate=$(arg rate) $(arg bag)"/>
-  <node if="$(arg loop)" pkg="rosbag" type="play" name="player" output="screen"
-        args="--clock --loop --delay=$(arg delay) --rate=$(arg rate) $(arg bag)"/>
+  <group if="$(arg play)">
+    <node unless="$(arg loop)" pkg="rosbag" type="play" name="player" output="screen"
+          args="--clock --delay=$(arg delay) --rate=$(arg rate) $(arg bag)"/>
+    <node if="$(arg loop)" pkg="rosbag" type="play" name="player" output="screen"
+          args="--clock --loop --delay=$(arg delay) --rate=$(arg rate) $(arg bag)"/>
+  </group>
 </launch>

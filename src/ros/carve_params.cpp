@@ -135,6 +135,10 @@ const std::vector<ParamEntry<C>>& carveNodeletParams() {
       param<int, C>(
           "max_path_length", [](C & c) -> auto& { return c.max_path_length; },
           "poses kept in the published path"),
+      param<bool, C>(
+          "loop_closure", [](C & c) -> auto& { return c.loop_closure; },
+          "close loops on revisits: the path is republished corrected, MapCorrection on "
+          "map_correction re-poses the OctoMap, later poses and TF follow the correction"),
       param<int, C>(
           "window_size", [](C & c) -> auto& { return c.pipeline.windows.window_size; },
           "frames per network window (GPU 16, CPU 8)"),

@@ -104,6 +104,38 @@ void HealthMonitor::noteWindow(const carve::stream::WindowResult& window, double
   }
 }
 
+void HealthMonitor::setLoopClosure(const std::string& state) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  loop_closure_ = state;
+}
+
+void HealthMonitor::noteLoop(bool accepted, double correction_m, double correction_deg,
+                             double optimise_ms, const std::string& reason) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (accepted) {
+    ++loops_accepted_;
+    last_loop_m_ = correction_m;
+    last_loop_deg_ = correction_deg;
+    last_loop_optimise_ms_ = optimise_ms;
+  } else {
+    ++loops_rejected_;
+    last_loop_reject_ = reason;
+  }
+}
+
+void HealthMonitor::noteLoopSkipped(std::uint64_t keyframes) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  loop_skipped_ += keyframes;
+}
+
+void HealthMonitor::noteLoopError(const std::string& what) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++loop_errors_;
+  ++errors_;
+  last_loop_error_ = what;
+  last_error_ = what;
+}
+
 void HealthMonitor::report(diagnostic_updater::DiagnosticStatusWrapper& status) {
   std::lock_guard<std::mutex> lock(mutex_);
   const ros::WallTime now = ros::WallTime::now();
@@ -138,6 +170,18 @@ void HealthMonitor::report(diagnostic_updater::DiagnosticStatusWrapper& status) 
   status.add("scale mode", carve::stream::scaleModeName(scale_.mode));
   status.add("scale", scale_.scale);
   status.add("scale is metric", scale_.metric ? "yes" : "no");
+  status.add("loop closure", loop_closure_);
+  status.add("loops accepted", loops_accepted_);
+  status.add("loops rejected", loops_rejected_);
+  status.add("loop closure errors", loop_errors_);
+  status.add("keyframes kept out of loop closure (stamp out of order)", loop_skipped_);
+  if (loops_accepted_ > 0) {
+    status.add("last loop correction (m)", last_loop_m_);
+    status.add("last loop correction (deg)", last_loop_deg_);
+    status.add("last loop optimisation (ms)", last_loop_optimise_ms_);
+  }
+  if (!last_loop_reject_.empty()) status.add("last loop rejected", last_loop_reject_);
+  if (!last_loop_error_.empty()) status.add("last loop closure error", last_loop_error_);
   status.add("intrinsics", calibrated_outputs_ ? "calibrated (camera_info)" : "estimated");
   if (calibrated_outputs_) {
     // The outputs use the calibration; the network's own focal length is reported against it.

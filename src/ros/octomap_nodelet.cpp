@@ -4,12 +4,24 @@
 // Clouds wait for TF in a tf2_ros::MessageFilter and are integrated by one WorkerQueue thread;
 // resets (its own ~reset, CarveNodelet's Window.map_reset) and pruning go through the same
 // queue, so they happen in order with the clouds around them.
+// Global corrections (CarveNodelet's MapCorrection: a loop closure, a re-levelling) re-pose the
+// keyframes already in the map: the worker keeps each inserted cloud's stamp -> keyframe id
+// (KeyframeStampIndex, bounded by the mapper's store), the correction is checked in the callback,
+// waits for TF when its frame is not ~frame_id, and is queued in order with the clouds (never
+// dropped for space); the worker hands the poses to OctomapMapper::updatePoses, whose background
+// rebuild swaps the map in (the publisher then re-renders everything: the swap reports `full`).
+// Poses of keyframes whose clouds have not arrived yet (still waiting for TF) are held and used
+// when those clouds are inserted; stamps older than the map's newest keyframe and not in it (a
+// nodelet started late, keyframes dropped from the store) are counted and ignored.
 
 #include <atomic>
 #include <future>
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
 
 #include <diagnostic_updater/diagnostic_updater.h>
 #include <message_filters/subscriber.h>
@@ -23,9 +35,13 @@
 #include <pluginlib/class_list_macros.hpp>
 
 #include "carve_ros/BoundingBoxQuery.h"
+#include "carve_ros/MapCorrection.h"
 #include "carve_ros/SaveMap.h"
 #include "carve_ros/Window.h"
+#include "carve_ros/core/common/error.h"
 #include "carve_ros/core/common/worker_queue.h"
+#include "carve_ros/core/mapping/keyframe_pose_correction.h"
+#include "carve_ros/core/mapping/keyframe_stamp_index.h"
 #include "carve_ros/ros/conversions.h"
 #include "carve_ros/ros/map_conversions.h"
 #include "carve_ros/ros/map_publisher.h"
@@ -36,6 +52,38 @@
 namespace carve_ros {
 namespace {
 constexpr double kServiceWaitS = 5.0;
+constexpr std::uint32_t kCorrectionQueue = 8;  // corrections waiting for TF
+
+std::string withoutSlash(const std::string& frame) {
+  return !frame.empty() && frame[0] == '/' ? frame.substr(1) : frame;
+}
+
+// MapCorrection -> core correction in the message's frame, checked field by field (throws
+// carve::Error naming the field).
+carve::mapping::KeyframePoseCorrection toCorrection(const MapCorrection& msg) {
+  if (withoutSlash(msg.header.frame_id).empty())
+    throw carve::Error("header.frame_id is empty, expected the map frame of the poses");
+  std::vector<std::int64_t> stamps_ns;
+  stamps_ns.reserve(msg.keyframe_stamps.size());
+  for (const ros::Time& stamp : msg.keyframe_stamps)
+    stamps_ns.push_back(static_cast<std::int64_t>(stamp.toNSec()));
+  std::vector<carve::mapping::PoseFields> poses(msg.poses.size());
+  for (std::size_t i = 0; i < msg.poses.size(); ++i) {
+    const auto& p = msg.poses[i];
+    poses[i].position = Eigen::Vector3d(p.position.x, p.position.y, p.position.z);
+    poses[i].orientation_xyzw =
+        Eigen::Vector4d(p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w);
+  }
+  return carve::mapping::KeyframePoseCorrection::fromFields(stamps_ns, poses);
+}
+
+std::string describe(const MapCorrection& msg) {
+  std::ostringstream out;
+  out << (msg.kind.empty() ? "correction" : msg.kind) << " of segment " << msg.segment << " ("
+      << msg.keyframe_stamps.size() << " keyframes, up to " << msg.correction_m << " m / "
+      << msg.correction_deg << " deg)";
+  return out.str();
+}
 }  // namespace
 
 class OctomapNodelet : public nodelet::Nodelet {
@@ -44,17 +92,24 @@ class OctomapNodelet : public nodelet::Nodelet {
 
  private:
   struct Job {
-    enum class Kind { kCloud, kReset, kPrune } kind = Kind::kCloud;
+    enum class Kind { kCloud, kReset, kPrune, kCorrection } kind = Kind::kCloud;
     carve::mapping::PointCloud cloud_C;
     Eigen::Isometry3d T_W_C = Eigen::Isometry3d::Identity();
-    std::string reason;                        // kReset
-    std::shared_ptr<std::promise<void>> done;  // kReset from the service
+    std::int64_t stamp_ns = 0;                          // kCloud: the cloud's header stamp
+    carve::mapping::KeyframePoseCorrection correction;  // kCorrection: poses in ~frame_id
+    std::string reason;                                 // kReset; kCorrection: what it is
+    std::shared_ptr<std::promise<void>> done;           // kReset from the service
   };
 
   void onInit() override;
   void cloudCallback(const sensor_msgs::PointCloud2ConstPtr& cloud);
   void windowCallback(const carve_ros::WindowConstPtr& window);
   void onMapReset(const carve_ros::Window& window);
+  void correctionCallback(const carve_ros::MapCorrectionConstPtr& msg);
+  void correctionTfReady(const carve_ros::MapCorrectionConstPtr& msg);
+  void queueCorrection(const carve_ros::MapCorrection& msg, const Eigen::Isometry3d& T_W_M);
+  void applyCorrection(const Job& job);
+  void rejectCorrection(const std::string& what);
   void handle(Job& job);
   std::shared_future<void> queueReset(const std::string& reason);
   void publishMap();
@@ -74,7 +129,9 @@ class OctomapNodelet : public nodelet::Nodelet {
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
   message_filters::Subscriber<sensor_msgs::PointCloud2> cloud_sub_;
   std::unique_ptr<tf2_ros::MessageFilter<sensor_msgs::PointCloud2>> tf_filter_;
-  ros::Subscriber window_sub_;
+  ros::Subscriber window_sub_, correction_sub_;
+  // Corrections in another frame than ~frame_id wait here for TF at their stamp.
+  std::unique_ptr<tf2_ros::MessageFilter<carve_ros::MapCorrection>> correction_filter_;
   std::unique_ptr<MapPublisher> map_publisher_;
   ros::ServiceServer reset_srv_, clear_srv_, save_srv_;
   ros::WallTimer publish_timer_, diagnostics_timer_,
@@ -84,11 +141,15 @@ class OctomapNodelet : public nodelet::Nodelet {
   std::atomic<bool> shut_down_{false};
 
   std::int64_t next_id_ = 0;  // worker only: keyframe ids never collide across bag loops
+  carve::mapping::KeyframeStampIndex stamps_;  // worker only: the stored keyframes by stamp
   std::optional<std::uint32_t> last_segment_;  // window callback only
 
   std::mutex stats_mutex_;
   std::uint64_t clouds_in_ = 0, clouds_inserted_ = 0, clouds_rejected_ = 0, resets_ = 0;
   std::uint64_t errors_ = 0;
+  std::uint64_t corrections_applied_ = 0, corrections_rejected_ = 0, keyframes_reposed_ = 0;
+  std::uint64_t correction_stamps_ignored_ = 0, keyframes_corrected_on_arrival_ = 0;
+  std::string last_correction_;
   double last_insert_ms_ = 0.0, last_publish_ms_ = 0.0, last_publish_lock_ms_ = 0.0;
   std::string last_problem_, last_reset_;
 };
@@ -148,6 +209,20 @@ void OctomapNodelet::onInit() {
   tf_filter_->setTolerance(ros::Duration(config_.tf_timeout_s));
   tf_filter_->registerCallback(&OctomapNodelet::cloudCallback, this);
   window_sub_ = nh.subscribe(topics::kWindow, 8, &OctomapNodelet::windowCallback, this);
+  correction_filter_ = std::make_unique<tf2_ros::MessageFilter<MapCorrection>>(
+      *tf_buffer_, config_.frame_id, kCorrectionQueue, nh);
+  correction_filter_->registerCallback(&OctomapNodelet::correctionTfReady, this);
+  correction_filter_->registerFailureCallback(
+      [this](const MapCorrectionConstPtr& msg, tf2_ros::FilterFailureReason reason) {
+        rejectCorrection(correction_sub_.getTopic() + ": no transform " + msg->header.frame_id +
+                         " -> " + config_.frame_id + " at the correction's stamp (" +
+                         (reason == tf2_ros::filter_failure_reasons::OutTheBack
+                              ? "older than the TF buffer"
+                              : "more corrections waiting for TF than the queue holds") +
+                         ")");
+      });
+  correction_sub_ = nh.subscribe(topics::kMapCorrection, kCorrectionQueue,
+                                 &OctomapNodelet::correctionCallback, this);
   publish_timer_ = nh.createWallTimer(ros::WallDuration(config_.publish_period_s),
                                       [this](const ros::WallTimerEvent&) { publishMap(); });
   if (config_.prune_period_s > 0) {
@@ -158,10 +233,12 @@ void OctomapNodelet::onInit() {
                                         worker_->push(std::move(job), /*keep=*/true);
                                       });
   }
-  NODELET_INFO("OctomapNodelet: %.3f m voxels in %s, clouds from %s, resets from %s (%s)",
-               config_.mapper.integrator.resolution_m, config_.frame_id.c_str(),
-               cloud_sub_.getTopic().c_str(), window_sub_.getTopic().c_str(),
-               config_.on_reset == OnReset::kClear ? "clear" : "keep");
+  NODELET_INFO(
+      "OctomapNodelet: %.3f m voxels in %s, clouds from %s, resets from %s (%s), corrections "
+      "from %s",
+      config_.mapper.integrator.resolution_m, config_.frame_id.c_str(),
+      cloud_sub_.getTopic().c_str(), window_sub_.getTopic().c_str(),
+      config_.on_reset == OnReset::kClear ? "clear" : "keep", correction_sub_.getTopic().c_str());
 }
 
 void OctomapNodelet::cloudCallback(const sensor_msgs::PointCloud2ConstPtr& cloud) {
@@ -173,6 +250,7 @@ void OctomapNodelet::cloudCallback(const sensor_msgs::PointCloud2ConstPtr& cloud
         tf_buffer_->lookupTransform(config_.frame_id, cloud->header.frame_id, cloud->header.stamp)
             .transform);
     job.cloud_C = fromOrganisedCloud(*cloud, config_.point_stride);
+    job.stamp_ns = static_cast<std::int64_t>(cloud->header.stamp.toNSec());
   } catch (const std::exception& e) {
     noteProblem(cloud_sub_.getTopic() + ": " + e.what(), true);
     return;
@@ -206,6 +284,76 @@ void OctomapNodelet::onMapReset(const carve_ros::Window& window) {
   queueReset(reason);
 }
 
+void OctomapNodelet::correctionCallback(const carve_ros::MapCorrectionConstPtr& msg) {
+  ScopedLogName log_name(getName());
+  if (shut_down_) return;
+  try {
+    toCorrection(*msg);  // rejects a malformed message here, naming the field
+    if (withoutSlash(msg->header.frame_id) == config_.frame_id) {
+      queueCorrection(*msg, Eigen::Isometry3d::Identity());
+    } else {
+      correction_filter_->add(msg);  // correctionTfReady once TF has the stamp
+    }
+  } catch (const std::exception& e) {
+    rejectCorrection(correction_sub_.getTopic() + ": " + e.what());
+  } catch (...) {
+    rejectCorrection(correction_sub_.getTopic() + ": unknown exception");
+  }
+}
+
+void OctomapNodelet::correctionTfReady(const carve_ros::MapCorrectionConstPtr& msg) {
+  ScopedLogName log_name(getName());
+  if (shut_down_) return;
+  try {
+    const Eigen::Isometry3d T_W_M = fromTransform(
+        tf_buffer_->lookupTransform(config_.frame_id, msg->header.frame_id, msg->header.stamp)
+            .transform);
+    queueCorrection(*msg, T_W_M);
+  } catch (const std::exception& e) {
+    rejectCorrection(correction_sub_.getTopic() + ": " + e.what());
+  } catch (...) {
+    rejectCorrection(correction_sub_.getTopic() + ": unknown exception");
+  }
+}
+
+void OctomapNodelet::queueCorrection(const carve_ros::MapCorrection& msg,
+                                     const Eigen::Isometry3d& T_W_M) {
+  Job job;
+  job.kind = Job::Kind::kCorrection;
+  job.correction = toCorrection(msg).transformed(T_W_M);
+  job.reason = describe(msg);
+  // Kept: never dropped for space, and behind the clouds it may re-pose.
+  worker_->push(std::move(job), /*keep=*/true);
+}
+
+void OctomapNodelet::applyCorrection(const Job& job) {
+  const auto resolved = stamps_.resolve(job.correction);
+  // The index holds only stored keyframes, so the mapper ignores none (counted if it did).
+  const std::size_t ignored =
+      resolved.T_W_C_by_id.empty() ? 0 : mapper_->updatePoses(resolved.T_W_C_by_id);
+  const std::size_t moved = resolved.T_W_C_by_id.size() - ignored;
+  const std::size_t held = stamps_.holdLatePoses(job.correction);
+  const std::size_t not_in_map = resolved.unknown - held + ignored;
+  const std::string summary = job.reason + ": " + std::to_string(moved) + " keyframes re-posed, " +
+                              std::to_string(held) + " held for clouds still to come, " +
+                              std::to_string(not_in_map) + " stamps not in the map";
+  NODELET_INFO("%s", summary.c_str());
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  ++corrections_applied_;
+  keyframes_reposed_ += moved;
+  correction_stamps_ignored_ += not_in_map;
+  last_correction_ = summary;
+}
+
+void OctomapNodelet::rejectCorrection(const std::string& what) {
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++corrections_rejected_;
+    last_problem_ = what;
+  }
+  NODELET_WARN_THROTTLE(5.0, "correction rejected: %s", what.c_str());
+}
+
 std::shared_future<void> OctomapNodelet::queueReset(const std::string& reason) {
   Job job;
   job.kind = Job::Kind::kReset;
@@ -222,6 +370,7 @@ void OctomapNodelet::handle(Job& job) {
   switch (job.kind) {
     case Job::Kind::kReset: {
       mapper_->reset();
+      stamps_.clear();
       std::lock_guard<std::mutex> lock(stats_mutex_);
       ++resets_;
       last_reset_ = job.reason;
@@ -231,13 +380,23 @@ void OctomapNodelet::handle(Job& job) {
     case Job::Kind::kPrune:
       mapper_->prune();
       return;
+    case Job::Kind::kCorrection:
+      applyCorrection(job);
+      return;
     case Job::Kind::kCloud:
       break;
   }
   const ros::WallTime start = ros::WallTime::now();
-  mapper_->insertKeyframe(next_id_++, job.cloud_C, job.T_W_C);
+  const auto late_pose = stamps_.takeLatePose(job.stamp_ns);  // a correction came before it
+  if (late_pose) job.T_W_C = *late_pose;
+  const carve::mapping::KeyframeId id = next_id_++;
+  mapper_->insertKeyframe(id, job.cloud_C, job.T_W_C);
+  // Bounded by the store, which drops its oldest keyframes first (KeyframeStampIndex).
+  stamps_.add(job.stamp_ns, id);
+  stamps_.keepNewest(mapper_->numKeyframes());
   std::lock_guard<std::mutex> lock(stats_mutex_);
   ++clouds_inserted_;
+  if (late_pose) ++keyframes_corrected_on_arrival_;
   last_insert_ms_ = (ros::WallTime::now() - start).toSec() * 1e3;
 }
 
@@ -350,6 +509,14 @@ void OctomapNodelet::produceDiagnostics(diagnostic_updater::DiagnosticStatusWrap
   status.add("last publish, longest map lock (ms)", last_publish_lock_ms_);
   status.add("longest insert wait for the map lock (ms)", lock_wait.max_wait_s * 1e3);
   status.add("rebuilds", mapper_->rebuildsCompleted());
+  status.add("last rebuild (s)", mapper_->lastRebuildSeconds());
+  status.add("rebuild running", mapper_->rebuildPending() ? "yes" : "no");
+  status.add("corrections applied", corrections_applied_);
+  status.add("corrections rejected", corrections_rejected_);
+  status.add("keyframes re-posed", keyframes_reposed_);
+  status.add("keyframes corrected on arrival", keyframes_corrected_on_arrival_);
+  status.add("correction stamps ignored (not in the map)", correction_stamps_ignored_);
+  if (!last_correction_.empty()) status.add("last correction", last_correction_);
   if (config_.projected_ground == carve::mapping::GroundReference::kAuto) {
     const auto ground_z = map_publisher_->groundLevel();
     status.add("projected_map ground z", ground_z ? std::to_string(*ground_z) : "not found yet");
@@ -370,6 +537,8 @@ void OctomapNodelet::shutdown() {
   diagnostics_timer_.stop();
   prune_timer_.stop();
   window_sub_.shutdown();
+  correction_sub_.shutdown();
+  if (correction_filter_) correction_filter_->clear();
   cloud_sub_.unsubscribe();
   if (tf_filter_) tf_filter_->clear();
   reset_srv_.shutdown();

@@ -7,6 +7,7 @@
 #include <boost/make_shared.hpp>
 
 #include <algorithm>
+#include <map>
 #include <vector>
 
 #include "carve_ros/Window.h"
@@ -25,6 +26,9 @@ WindowPublisher::WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& 
   pose_pub_ = nh.advertise<geometry_msgs::PoseStamped>(topics::kPose, 16);
   path_pub_ = nh.advertise<nav_msgs::Path>(topics::kPath, 1, /*latch=*/true);
   window_pub_ = nh.advertise<carve_ros::Window>(topics::kWindow, 4);
+  // Not latched: a stale correction must not reach a map of a later chain (a replayed bag
+  // repeats its stamps).
+  correction_pub_ = nh.advertise<carve_ros::MapCorrection>(topics::kMapCorrection, 4);
   path_.header.frame_id = config_.map_frame;
 }
 
@@ -35,6 +39,38 @@ void WindowPublisher::reset() {
   path_pub_.publish(boost::make_shared<nav_msgs::Path>(path_));
   anchor_.reset();
   last_tf_stamp_ = ros::Time();
+  correction_ = carve::geometry::Sim3::identity();
+}
+
+std::size_t WindowPublisher::publishCorrection(
+    carve_ros::MapCorrection correction,
+    const std::vector<std::pair<std::int64_t, Eigen::Isometry3d>>& T_W_C_by_stamp) {
+  const Eigen::Isometry3d T_map_chain = anchor_.T_map_chain();
+  correction.header.stamp = ros::Time::now();
+  correction.header.frame_id = config_.map_frame;
+  correction.keyframe_stamps.clear();
+  correction.poses.clear();
+  std::map<std::int64_t, geometry_msgs::Pose> by_stamp;
+  for (const auto& [stamp_ns, T_W_C] : T_W_C_by_stamp) {
+    if (stamp_ns < 0 || by_stamp.count(stamp_ns)) continue;  // each stamp once
+    ros::Time stamp;
+    stamp.fromNSec(static_cast<std::uint64_t>(stamp_ns));
+    const geometry_msgs::Pose pose = toPose(T_map_chain * T_W_C);
+    by_stamp[stamp_ns] = pose;
+    correction.keyframe_stamps.push_back(stamp);
+    correction.poses.push_back(pose);
+  }
+  correction_pub_.publish(boost::make_shared<carve_ros::MapCorrection>(correction));
+  std::size_t replaced = 0;
+  for (auto& entry : path_.poses) {
+    const auto it = by_stamp.find(static_cast<std::int64_t>(entry.header.stamp.toNSec()));
+    if (it == by_stamp.end()) continue;
+    entry.pose = it->second;
+    ++replaced;
+  }
+  path_.header.stamp = correction.header.stamp;
+  path_pub_.publish(boost::make_shared<nav_msgs::Path>(path_));
+  return replaced;
 }
 
 std::string WindowPublisher::cameraFrame(const carve::stream::FrameOutput& frame) const {
@@ -150,7 +186,7 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
     geometry_msgs::PoseStamped pose;
     pose.header.stamp.fromNSec(static_cast<std::uint64_t>(frame.stamp_ns));
     pose.header.frame_id = config_.map_frame;
-    pose.pose = toPose(T_map_chain * frame.T_W_C);
+    pose.pose = toPose(T_map_chain * correction_.applyToPose(frame.T_W_C));
     summary->frame_stamps.push_back(pose.header.stamp);
     summary->poses.push_back(pose.pose);
     summary->fx.push_back(frame.camera.fx);
@@ -188,7 +224,8 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
           toOrganisedCloud(frame.depth, frame.rgb, frame.confidence, frame.camera, header));
     pose_pub_.publish(boost::make_shared<geometry_msgs::PoseStamped>(poses[i]));
     path_.poses.push_back(poses[i]);
-    publishTransform(T_map_chain * frame.T_W_C, header.stamp, header.frame_id);
+    publishTransform(T_map_chain * correction_.applyToPose(frame.T_W_C), header.stamp,
+                     header.frame_id);
   }
   if (!window.frames.empty()) {
     const std::size_t max_length = static_cast<std::size_t>(std::max(1, config_.max_path_length));

@@ -1,9 +1,15 @@
-// carve_bench_engine: times one window through the network (random weights are fine: the cost
-// does not depend on the values). Human lines on stderr; the last stdout line is one JSON object.
+// carve_bench_engine: times one window through the network. Human lines on stderr; the last
+// stdout line is one JSON object. Weights: the model's initial values, a checkpoint (--weights),
+// or --perturb: the initial values perturbed as ../shared/tools/make_full_case.py perturbs the
+// reference's (small Gaussian noise, norm weights near 1, LayerScale gammas near 0.3, tokens
+// N(0, 0.5^2)), so that no path sits at a trivial value. Timings on the CPU depend on the values
+// (the reference runs 3x slower on default-initialised weights): compare runs on --perturb or
+// real weights. Needs LibTorch only (no OpenCV), so the LibTorch-only build has it too.
 //
 //   carve_bench_engine (--config C | --arch vggt-1b|carve-1b) --frames S --size WxH
 //                      [--dtype fp32|bf16|fp16] [--threads N] [--repeats R] [--warmup K]
-//                      [--device cpu|cuda] [--weights W.safetensors] [--profile]
+//                      [--device cpu|cuda|cuda:N] [--weights W.safetensors | --perturb [--seed N]]
+//                      [--profile]
 
 #include <sys/resource.h>
 
@@ -20,11 +26,18 @@
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 #include <c10/core/InferenceMode.h>
+#include <torch/cuda.h>
+#include <torch/version.h>
 #include <nlohmann/json.hpp>
+#ifdef CARVE_CUDA_MEMORY_STATS  // engine_net.cmake: this LibTorch has CUDA and these link
+#include <c10/cuda/CUDACachingAllocator.h>
+#include <c10/cuda/CUDAFunctions.h>
+#endif
 
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/engine/cancel_token.h"
 #include "carve_ros/core/engine/cpu_runtime.h"
+#include "carve_ros/core/engine/engine_settings.h"
 #include "carve_ros/core/engine/flop_count.h"
 #include "carve_ros/core/engine/safetensors.h"
 #include "carve_ros/core/engine/vggt.h"
@@ -38,15 +51,16 @@ using Clock = std::chrono::steady_clock;
 
 struct Args {
   std::string config_path, arch = "vggt-1b", dtype = "fp32", device = "cpu", weights;
-  int frames = 2, width = 518, height = 392, threads = 2, repeats = 3, warmup = 1;
-  bool profile = false;
+  int frames = 2, width = 518, height = 392, threads = 2, repeats = 3, warmup = 1, seed = 11;
+  bool profile = false, perturb = false;
 };
 
 void usage() {
   std::cerr
       << "usage: carve_bench_engine (--config C | --arch vggt-1b|carve-1b) --frames S --size WxH\n"
          "         [--dtype fp32|bf16|fp16] [--threads N] [--repeats R] [--warmup K]\n"
-         "         [--device cpu|cuda] [--weights W.safetensors] [--profile]\n";
+         "         [--device cpu|cuda|cuda:N] [--weights W.safetensors | --perturb [--seed N]]\n"
+         "         [--profile]\n";
 }
 
 int toInt(const std::string& flag, const std::string& value) {
@@ -91,6 +105,10 @@ Args parse(int argc, char** argv) {
       a.device = next();
     } else if (flag == "--weights") {
       a.weights = next();
+    } else if (flag == "--perturb") {
+      a.perturb = true;
+    } else if (flag == "--seed") {
+      a.seed = toInt(flag, next());
     } else if (flag == "--profile") {
       a.profile = true;
     } else if (flag == "--help" || flag == "-h") {
@@ -103,10 +121,70 @@ Args parse(int argc, char** argv) {
   if (a.frames < 1 || a.repeats < 1 || a.warmup < 0 || a.threads < 0) {
     throw Error("--frames and --repeats must be >= 1, --warmup and --threads >= 0");
   }
-  if (a.device != "cpu" && a.device != "cuda")
-    throw Error("--device must be cpu or cuda, got '" + a.device + "'");
+  if (const std::string problem = deviceProblem(a.device); !problem.empty()) {
+    throw Error("--" + problem);
+  }
+  if (a.perturb && !a.weights.empty()) throw Error("give --weights or --perturb, not both");
   return a;
 }
+
+// The recipe of ../shared/tools/make_full_case.py, applied to our parameters (their names are the
+// reference's): tokens N(0, 0.5^2), 1-D norm weights 1 + N(0, 0.1^2), LayerScale gammas
+// 0.3 + N(0, 0.1^2), everything else + N(0, 0.02^2); the camera head's FoV biases 1 (a positive
+// FoV). Runs on the parameters' device (fast on a GPU); the same seed gives the same weights on
+// the same device.
+void perturbLikeTheReferenceCase(torch::nn::Module& model, int seed) {
+  at::NoGradGuard no_grad;
+  at::manual_seed(seed);
+  const auto endsWith = [](const std::string& s, const std::string& tail) {
+    return s.size() >= tail.size() && s.compare(s.size() - tail.size(), tail.size(), tail) == 0;
+  };
+  for (const auto& item : model.named_parameters()) {
+    const std::string& name = item.key();
+    at::Tensor p = item.value();
+    if (endsWith(name, "mask_token")) continue;
+    const at::Tensor noise = at::randn(p.sizes(), p.options());
+    if (name.find("token") != std::string::npos) {
+      p.copy_(noise * 0.5);
+    } else if (p.dim() == 1 && name.find("norm") != std::string::npos && endsWith(name, "weight")) {
+      p.copy_(noise * 0.1 + 1.0);
+    } else if (endsWith(name, ".gamma")) {
+      p.copy_(noise * 0.1 + 0.3);
+    } else {
+      p.add_(noise * 0.02);
+    }
+  }
+  auto params = model.named_parameters();
+  if (at::Tensor* fov_bias = params.find("camera_head.pose_branch.fc2.bias")) {
+    fov_bias->narrow(0, 7, 2).fill_(1.0);
+  }
+}
+
+// Peak GPU memory of the caching allocator since the last reset, in MB: {allocated, reserved};
+// {-1, -1} where this build cannot tell (CPU, or a LibTorch whose statistics do not build).
+struct GpuMemory {
+  double allocated_mb = -1.0;
+  double reserved_mb = -1.0;
+};
+
+#ifdef CARVE_CUDA_MEMORY_STATS
+c10::DeviceIndex cudaIndex(const at::Device& device) {
+  return device.has_index() ? device.index() : c10::cuda::current_device();
+}
+void resetGpuPeak(const at::Device& device) {
+  if (device.is_cuda()) c10::cuda::CUDACachingAllocator::resetPeakStats(cudaIndex(device));
+}
+GpuMemory gpuPeak(const at::Device& device) {
+  if (!device.is_cuda()) return {};
+  const auto stats = c10::cuda::CUDACachingAllocator::getDeviceStats(cudaIndex(device));
+  return {stats.allocated_bytes[0].peak / 1e6, stats.reserved_bytes[0].peak / 1e6};
+}
+#else
+void resetGpuPeak(const at::Device&) {}
+GpuMemory gpuPeak(const at::Device&) { return {}; }
+#endif
+
+nlohmann::json orNull(double mb) { return mb < 0.0 ? nlohmann::json() : nlohmann::json(mb); }
 
 double peakRssMb() {
   // VmHWM is the resident high-water mark; getrusage is the fallback.
@@ -170,7 +248,11 @@ int run(const Args& args) {
   }
   const torch::ScalarType dtype = parseBackboneDtype(args.dtype);
   configureCpuRuntime(args.threads, /*tune_allocator=*/true);  // the tool owns its process
-  const at::Device device(args.device == "cuda" ? at::kCUDA : at::kCPU);
+  if (args.device != "cpu" && !torch::cuda::is_available()) {
+    throw Error("--device " + args.device +
+                ": CUDA is not available (this LibTorch has no CUDA or no GPU is visible)");
+  }
+  const at::Device device(args.device);
 
   std::fprintf(stderr, "building %s (%d threads)...\n", arch.c_str(), at::get_num_threads());
   auto t0 = Clock::now();
@@ -180,12 +262,14 @@ int run(const Args& args) {
     std::fprintf(stderr, "%s\n", loadWeights(*model, file).summary().c_str());
   }
   model->to(device);
+  if (args.perturb) perturbLikeTheReferenceCase(*model, args.seed);
   model->setBackboneDtype(dtype);
   model->eval();
   int64_t params = 0;
   for (const auto& p : model->parameters()) params += p.numel();
-  std::fprintf(stderr, "model ready in %.1f s: %.3f B parameters\n", msSince(t0) / 1000.0,
-               params * 1e-9);
+  std::fprintf(stderr, "model ready in %.1f s: %.3f B parameters, %s weights\n",
+               msSince(t0) / 1000.0, params * 1e-9,
+               args.perturb ? "perturbed random" : (args.weights.empty() ? "initial" : "loaded"));
 
   CancelToken cancel;  // never cancelled: its hook measures the stretches between check points
   CancelGaps gaps;
@@ -197,6 +281,8 @@ int run(const Args& args) {
 
   at::manual_seed(0);
   const at::Tensor images = at::rand({args.frames, 3, args.height, args.width}).to(device);
+  synchronize(device);
+  resetGpuPeak(device);  // the forwards' peak: weights and input included, loading excluded
   std::vector<double> times, cpu_times;  // wall and process CPU time (robust to a shared machine)
   int64_t out_h = 0, out_w = 0;
   for (int i = 0; i < args.warmup + args.repeats; ++i) {
@@ -247,6 +333,11 @@ int run(const Args& args) {
   const double cpu_median = cpu_times[cpu_times.size() / 2];
   const FlopBreakdown flops = countGflop(config, args.frames, args.height, args.width);
   const double rss = peakRssMb();
+  const GpuMemory gpu = gpuPeak(device);
+  if (device.is_cuda()) {
+    std::fprintf(stderr, "  peak GPU memory: %.0f MB allocated, %.0f MB reserved\n",
+                 gpu.allocated_mb, gpu.reserved_mb);
+  }
   std::fprintf(stderr,
                "%s, %d frames %dx%d -> %ldx%ld, %s, %d threads on %s\n"
                "  ms per window (median of %d): %.1f wall, %.1f CPU (all threads)\n  frames/s: "
@@ -275,6 +366,12 @@ int run(const Args& args) {
                            {"cpu_ms_per_window", cpu_median},
                            {"frames_per_s", args.frames * 1000.0 / median},
                            {"peak_rss_mb", rss},
+                           {"peak_gpu_allocated_mb", orNull(gpu.allocated_mb)},
+                           {"peak_gpu_reserved_mb", orNull(gpu.reserved_mb)},
+                           {"weights", args.perturb           ? "perturbed"
+                                       : args.weights.empty() ? "initial"
+                                                              : args.weights},
+                           {"torch_version", TORCH_VERSION},
                            {"gflop_per_window", flops.total()},
                            {"cancel_checks", gaps.checks},
                            {"max_cancel_gap_ms", gaps.max_ms},

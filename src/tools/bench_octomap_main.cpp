@@ -4,6 +4,9 @@
 //                       [--max-range 4] [--threads 2] [--pixel-stride 1]
 // --publish: the map publisher instead (no dataset: a synthetic walk through random rooms grows
 // the map to --target-voxels); see runPublishBench below.
+// --rebuild: the correctable map after a loop closure, as OctomapNodelet runs it: every keyframe of
+// a dataset inserted, then all re-posed at once, timing the background rebuild while further
+// keyframes (the first frames again: a revisit) keep coming; see runRebuildBench below.
 // Human lines on stderr; the last stdout line is one JSON object.
 
 #include <algorithm>
@@ -67,9 +70,11 @@ struct Options {
 };
 
 void usage() {
-  std::cerr << "usage: carve_bench_octomap --dataset 7scenes:DIR [--frames 30] [--frame-step K]\n"
-               "         [--resolution 0.05] [--max-range 4] [--threads 2] [--pixel-stride 1]\n"
-               "       carve_bench_octomap --publish [--help for its options]\n";
+  std::cerr
+      << "usage: carve_bench_octomap --dataset 7scenes:DIR [--frames 30] [--frame-step K]\n"
+         "         [--resolution 0.05] [--max-range 4] [--threads 2] [--pixel-stride 1]\n"
+         "       carve_bench_octomap --publish [--help for its options]\n"
+         "       carve_bench_octomap --rebuild --dataset 7scenes:DIR [--help for its options]\n";
 }
 
 Options parse(int argc, char** argv) {
@@ -112,7 +117,9 @@ struct Keyframe {
   Eigen::Isometry3d T_W_C;
 };
 
-Keyframe loadFrame(const carve::dataset::Dataset& dataset, std::size_t index, int pixel_stride) {
+// A frame's ground-truth depth as a camera-frame cloud, with its ground-truth pose.
+Keyframe loadCameraFrame(const carve::dataset::Dataset& dataset, std::size_t index,
+                         int pixel_stride) {
   const carve::Frame frame = dataset.frame(index);
   const auto& gt = frame.ground_truth;
   if (gt.depth_m.empty() || !gt.T_W_C || !gt.camera) {
@@ -121,6 +128,11 @@ Keyframe loadFrame(const carve::dataset::Dataset& dataset, std::size_t index, in
   Keyframe k;
   k.cloud_C = carve::mapping::depthToPointCloud(gt.depth_m, *gt.camera, cv::Mat(), pixel_stride);
   k.T_W_C = *gt.T_W_C;
+  return k;
+}
+
+Keyframe loadFrame(const carve::dataset::Dataset& dataset, std::size_t index, int pixel_stride) {
+  Keyframe k = loadCameraFrame(dataset, index, pixel_stride);
   k.cloud_W = k.cloud_C.transformed(k.T_W_C);
   return k;
 }
@@ -711,12 +723,234 @@ int runPublishBench(int argc, char** argv) {
   return 0;
 }
 
+// ---- --rebuild: the map rebuild after a loop closure ----------------------------------------
+
+struct RebuildOptions {
+  std::string dataset;
+  int frames = 0;  // 0: every frame
+  int frame_step = 1;
+  // OctomapNodelet's defaults (config/octomap.yaml): 5 cm voxels, 5 m rays, 2 threads, every
+  // second pixel, 2.5 cm store voxels, a 256 MB store.
+  double resolution_m = 0.05;
+  double max_range_m = 5.0;
+  int threads = 2;
+  int pixel_stride = 2;
+  double store_mb = 256.0;
+  // While the rebuild runs, the camera revisits the start: the first `during` frames come again
+  // (new keyframes) at one per insert_period_s.
+  int during = 50;
+  double insert_period_s = 0.5;  // one keyframe every 0.5 s meanwhile (2 keyframes per second)
+  // The correction a loop closure spreads along the trajectory: keyframe i of n moves by
+  // i/(n-1) of it (a rotation about the world z axis and a translation).
+  double perturb_deg = 1.0;
+  double perturb_m = 0.05;
+};
+
+void rebuildUsage() {
+  std::cerr << "usage: carve_bench_octomap --rebuild --dataset 7scenes:DIR [--frames 0 (all)]\n"
+               "         [--frame-step 1] [--resolution 0.05] [--max-range 5] [--threads 2]\n"
+               "         [--pixel-stride 2] [--store-mb 256] [--during 50] [--insert-period 0.5]\n"
+               "         [--perturb-deg 1] [--perturb-m 0.05]\n";
+}
+
+RebuildOptions parseRebuild(int argc, char** argv) {
+  RebuildOptions o;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) throw carve::Error("option " + arg + " needs a value");
+      return argv[++i];
+    };
+    if (arg == "--rebuild") continue;
+    if (arg == "--dataset")
+      o.dataset = value();
+    else if (arg == "--frames")
+      o.frames = std::stoi(value());
+    else if (arg == "--frame-step")
+      o.frame_step = std::stoi(value());
+    else if (arg == "--resolution")
+      o.resolution_m = std::stod(value());
+    else if (arg == "--max-range")
+      o.max_range_m = std::stod(value());
+    else if (arg == "--threads")
+      o.threads = std::stoi(value());
+    else if (arg == "--pixel-stride")
+      o.pixel_stride = std::stoi(value());
+    else if (arg == "--store-mb")
+      o.store_mb = std::stod(value());
+    else if (arg == "--during")
+      o.during = std::stoi(value());
+    else if (arg == "--insert-period")
+      o.insert_period_s = std::stod(value());
+    else if (arg == "--perturb-deg")
+      o.perturb_deg = std::stod(value());
+    else if (arg == "--perturb-m")
+      o.perturb_m = std::stod(value());
+    else if (arg == "-h" || arg == "--help") {
+      rebuildUsage();
+      std::exit(0);
+    } else {
+      throw carve::Error("--rebuild: unknown option '" + arg + "'");
+    }
+  }
+  if (o.dataset.empty()) throw carve::Error("--rebuild: --dataset is required (e.g. 7scenes:DIR)");
+  if (o.frames < 0) throw carve::Error("--frames must be >= 0 (0 = all)");
+  if (o.frame_step < 1) throw carve::Error("--frame-step must be >= 1");
+  if (o.during < 0) throw carve::Error("--during must be >= 0");
+  if (!(o.insert_period_s >= 0.0)) throw carve::Error("--insert-period must be >= 0 s");
+  if (!(o.store_mb >= 0.0)) throw carve::Error("--store-mb must be >= 0 (0 = unbounded)");
+  return o;
+}
+
+int runRebuildBench(int argc, char** argv) {
+  using carve::mapping::KeyframeId;
+  const RebuildOptions o = parseRebuild(argc, argv);
+  const std::string load_before = loadAverage();
+  auto dataset = carve::dataset::openDataset(o.dataset);
+  std::vector<std::size_t> indices;
+  for (std::size_t i = 0; i < dataset->size(); i += static_cast<std::size_t>(o.frame_step)) {
+    if (o.frames > 0 && indices.size() >= static_cast<std::size_t>(o.frames)) break;
+    indices.push_back(i);
+  }
+  if (indices.size() < 2) throw carve::Error("--rebuild needs at least 2 frames");
+  const std::size_t during = std::min(indices.size(), static_cast<std::size_t>(o.during));
+  const std::size_t before = indices.size();  // keyframes in the map at the loop
+  std::cerr << "dataset " << dataset->description() << ": " << before
+            << " keyframes before the loop, up to " << during
+            << " (its first frames again) inserted during the rebuild\n";
+
+  carve::mapping::OctomapMapper::Config config;
+  config.integrator.resolution_m = o.resolution_m;
+  config.integrator.max_range_m = o.max_range_m;
+  config.integrator.num_threads = o.threads;
+  config.store.max_bytes = static_cast<std::size_t>(o.store_mb * 1e6);
+  carve::mapping::OctomapMapper mapper(config);
+
+  // The map before the loop, keyframe by keyframe as the nodelet's worker inserts them.
+  std::vector<Eigen::Isometry3d> poses;
+  std::vector<Keyframe> revisit;  // the first `during` frames, inserted again during the rebuild
+  std::size_t points = 0;
+  double insert_s = 0.0, insert_max_s = 0.0, load_s = 0.0;
+  for (std::size_t k = 0; k < before; ++k) {
+    auto start = Clock::now();
+    Keyframe f = loadCameraFrame(*dataset, indices[k], o.pixel_stride);
+    load_s += secondsSince(start);
+    points += f.cloud_C.size();
+    start = Clock::now();
+    mapper.insertKeyframe(static_cast<KeyframeId>(k), f.cloud_C, f.T_W_C);
+    const double s = secondsSince(start);
+    insert_s += s;
+    insert_max_s = std::max(insert_max_s, s);
+    poses.push_back(f.T_W_C);
+    if (k < during) revisit.push_back(std::move(f));
+  }
+  mapper.takeChanges();
+  const auto stats_before = mapper.stats();
+  const auto store = mapper.storeStats();
+  std::cerr << "inserted " << before << " keyframes (" << points / before
+            << " points each): " << insert_s * 1e3 / before << " ms per insert, longest "
+            << insert_max_s * 1e3 << " ms; loading " << load_s * 1e3 / before
+            << " ms per frame; map " << stats_before.toString() << "; store " << store.store.entries
+            << " keyframes, " << store.store.bytes / 1e6 << " MB, " << store.store.dropped
+            << " dropped\n";
+
+  // The loop closure: every keyframe re-posed, the correction growing along the trajectory.
+  std::map<KeyframeId, Eigen::Isometry3d> moved;
+  const Eigen::Vector3d shift = Eigen::Vector3d(1.0, -0.5, 0.2).normalized() * o.perturb_m;
+  for (std::size_t k = 0; k < before; ++k) {
+    const double f = before > 1 ? static_cast<double>(k) / (before - 1) : 1.0;
+    const Eigen::Isometry3d correction(
+        Eigen::Translation3d(f * shift) *
+        Eigen::AngleAxisd(f * o.perturb_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()));
+    moved[static_cast<KeyframeId>(k)] = correction * poses[k];
+  }
+  mapper.resetLockWaitStats();
+  const auto rebuild_start = Clock::now();
+  const std::size_t ignored = mapper.updatePoses(moved);
+  const double update_s = secondsSince(rebuild_start);
+  // Keyframes keep coming at the nodelet's pace while the map is rebuilt behind them.
+  std::size_t inserted_during = 0;
+  double during_insert_max_s = 0.0, during_insert_s = 0.0;
+  while (inserted_during < revisit.size() && mapper.rebuildPending()) {
+    const auto due = rebuild_start +
+                     std::chrono::duration_cast<Clock::duration>(
+                         std::chrono::duration<double>(o.insert_period_s * (inserted_during + 1)));
+    // Polled, so the swap is seen within 2 ms (the rebuild's end is timed from here too).
+    while (Clock::now() < due && mapper.rebuildPending())
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    if (!mapper.rebuildPending()) break;
+    const Keyframe& f = revisit[inserted_during];
+    const auto start = Clock::now();
+    mapper.insertKeyframe(static_cast<KeyframeId>(before + inserted_during), f.cloud_C, f.T_W_C);
+    const double s = secondsSince(start);
+    during_insert_s += s;
+    during_insert_max_s = std::max(during_insert_max_s, s);
+    ++inserted_during;
+  }
+  mapper.waitForRebuild();
+  const double rebuild_wall_s = secondsSince(rebuild_start);
+  const auto waits = mapper.lockWaitStats();
+  const double rebuild_s = mapper.lastRebuildSeconds();
+  const carve::mapping::MapChanges changes = mapper.takeChanges();
+  if (!changes.full) throw carve::Error("the rebuild's swap did not report a full change");
+  if (mapper.rebuildsCompleted() != 1) {
+    throw carve::Error("expected one rebuild, " + std::to_string(mapper.rebuildsCompleted()) +
+                       " completed");
+  }
+  const auto stats_after = mapper.stats();
+  const std::size_t reposed = moved.size() - ignored;
+  std::cerr << "loop closure re-posing " << reposed << " keyframes (" << ignored
+            << " ignored, dropped from the store): updatePoses " << update_s * 1e3
+            << " ms, rebuild " << rebuild_s << " s (" << rebuild_s * 1e3 / reposed
+            << " ms per keyframe), swapped " << rebuild_wall_s << " s after the correction; "
+            << inserted_during << " keyframes inserted meanwhile, each "
+            << during_insert_s * 1e3 / std::max<std::size_t>(1, inserted_during) << " ms, longest "
+            << during_insert_max_s * 1e3 << " ms, longest wait for the map lock "
+            << waits.max_wait_s * 1e3 << " ms; map after " << stats_after.toString()
+            << "; load average before " << load_before << ", after " << loadAverage() << "\n";
+
+  nlohmann::json j;
+  j["mode"] = "rebuild";
+  j["dataset"] = dataset->description();
+  j["resolution"] = o.resolution_m;
+  j["max_range"] = o.max_range_m;
+  j["threads"] = o.threads;
+  j["pixel_stride"] = o.pixel_stride;
+  j["points_per_keyframe"] = points / before;
+  j["keyframes_before"] = before;
+  j["insert_ms"] = insert_s * 1e3 / before;
+  j["insert_max_ms"] = insert_max_s * 1e3;
+  j["store_keyframes"] = store.store.entries;
+  j["store_mb"] = store.store.bytes / 1e6;
+  j["store_dropped"] = store.store.dropped;
+  j["known_voxels"] = stats_before.known_voxels;
+  j["perturb_deg"] = o.perturb_deg;
+  j["perturb_m"] = o.perturb_m;
+  j["keyframes_reposed"] = reposed;
+  j["ignored"] = ignored;
+  j["update_poses_ms"] = update_s * 1e3;
+  j["rebuild_s"] = rebuild_s;
+  j["rebuild_ms_per_keyframe"] = rebuild_s * 1e3 / reposed;
+  j["swap_after_s"] = rebuild_wall_s;
+  j["inserted_during_rebuild"] = inserted_during;
+  j["insert_period_s"] = o.insert_period_s;
+  j["during_insert_ms"] = during_insert_s * 1e3 / std::max<std::size_t>(1, inserted_during);
+  j["during_insert_max_ms"] = during_insert_max_s * 1e3;
+  j["max_insert_lock_wait_ms"] = waits.max_wait_s * 1e3;
+  j["known_voxels_after"] = stats_after.known_voxels;
+  j["load_before"] = load_before;
+  j["load_after"] = loadAverage();
+  std::cout << j.dump() << std::endl;
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   try {
     for (int i = 1; i < argc; ++i) {
       if (std::string(argv[i]) == "--publish") return runPublishBench(argc, argv);
+      if (std::string(argv[i]) == "--rebuild") return runRebuildBench(argc, argv);
     }
     return run(parse(argc, argv));
   } catch (const std::exception& e) {

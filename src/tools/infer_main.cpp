@@ -1,8 +1,12 @@
 // carve_infer (scripts/carve infer): run the network on a window of images and write every
 // output tensor, float32, named as the reference fixture's expected.safetensors.
+//
+// Built with CARVE_NO_OPENCV (the LibTorch-only build, cmake/standalone_engine) it takes its
+// frames from --inputs only: decoding and preprocessing image files need OpenCV.
 #include <algorithm>
 #include <cctype>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <string>
@@ -10,16 +14,19 @@
 
 #include <ATen/ATen.h>
 #include <c10/util/Exception.h>
+#include <nlohmann/json.hpp>
 
 #include "carve_ros/core/common/error.h"
-#include "carve_ros/core/engine/image_tensor.h"
-#include "carve_ros/core/engine/model_config.h"
-#include "carve_ros/core/engine/preprocess.h"
-#include "carve_ros/core/engine/runner.h"
 #include "carve_ros/core/engine/runner_output.h"
 #include "carve_ros/core/engine/safetensors.h"
 #include "carve_ros/core/engine/safetensors_writer.h"
+#include "carve_ros/core/engine/tensor_runner.h"
 #include "carve_ros/core/engine/weights.h"
+#ifndef CARVE_NO_OPENCV
+#include "carve_ros/core/engine/image_tensor.h"
+#include "carve_ros/core/engine/model_config.h"
+#include "carve_ros/core/engine/preprocess.h"
+#endif
 
 namespace {
 
@@ -29,7 +36,8 @@ using carve::engine::RunnerConfig;
 constexpr const char* kUsage =
     R"(usage: carve infer --weights W [--config C] (--images F... | --image-dir D) [--inputs T]
                    [--mode crop|pad] [--device cpu|cuda] [--dtype fp32|bf16|fp16]
-                   [--threads N] [--key-mapping M] --out OUT.safetensors
+                   [--threads N] [--key-mapping M] [--compare E [--tolerance R]]
+                   --out OUT.safetensors
 
 Runs VGGT/CARVE on one window of frames (in the order given) and writes float32 tensors
 pose_enc, depth, depth_conf, world_points, world_points_conf, extrinsic, intrinsic,
@@ -40,15 +48,21 @@ unprojected_points and images (the preprocessed input) to OUT.
   --images F...     image files (PNG, JPEG, ...), one window
   --image-dir D     every image file in D, sorted by name
   --inputs T        take `images` [S,3,H,W] in [0,1] from the safetensors file T instead of
-                    preprocessing the image files (for strict model parity)
+                    preprocessing the image files (for strict model parity; the only source of
+                    frames in a build without OpenCV)
   --mode M          preprocessing: crop (default; width 518) or pad (518x518, white)
   --device D        cpu (default), cuda or cuda:N
   --dtype P         backbone precision: fp32 (default), bf16, fp16 (CUDA only); heads run fp32
   --threads N       CPU threads (default 0 = all cores)
   --key-mapping M   JSON file renaming/ignoring checkpoint tensor prefixes
-  --out OUT         output .safetensors file
+  --out OUT         output .safetensors file (optional with --compare)
+  --compare E       compare every output with the tensor of the same name in E (a reference's
+                    expected.safetensors): max abs error against R * max|expected| + 1e-5, the
+                    parity test's bound; prints one JSON line on stdout
+  --tolerance R     relative tolerance for --compare (default 1e-3, the parity test's)
   --help            this text
-Timing goes to stderr. Exit status: 0 ok, 1 error, 2 bad arguments.)";
+Timing goes to stderr. Exit status: 0 ok, 1 error, 2 bad arguments, 3 outputs beyond the
+--compare tolerance.)";
 
 struct Args {
   RunnerConfig runner;
@@ -56,6 +70,8 @@ struct Args {
   std::string image_dir;
   std::string inputs;
   std::string out;
+  std::string compare;
+  double tolerance = 1e-3;
 };
 
 struct UsageError {
@@ -117,18 +133,38 @@ Args parseArgs(int argc, char** argv) {
       args.runner.key_mapping = value(i);
     } else if (flag == "--out") {
       args.out = value(i);
+    } else if (flag == "--compare") {
+      args.compare = value(i);
+    } else if (flag == "--tolerance") {
+      const std::string text = value(i);
+      std::size_t used = 0;
+      try {
+        args.tolerance = std::stod(text, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != text.size() || !(args.tolerance >= 0.0)) {
+        throw UsageError{"--tolerance expects a non-negative number, got '" + text + "'"};
+      }
     } else {
       throw UsageError{"unknown argument '" + flag + "'"};
     }
   }
   if (args.runner.weights.empty()) throw UsageError{"--weights is required"};
-  if (args.out.empty()) throw UsageError{"--out is required"};
+  if (args.out.empty() && args.compare.empty()) throw UsageError{"--out or --compare is required"};
   if (!args.images.empty() && !args.image_dir.empty()) {
     throw UsageError{"give either --images or --image-dir, not both"};
   }
   if (args.images.empty() && args.image_dir.empty() && args.inputs.empty()) {
     throw UsageError{"no frames: give --images, --image-dir or --inputs"};
   }
+#ifdef CARVE_NO_OPENCV
+  if (args.inputs.empty()) {
+    throw UsageError{
+        "this carve_infer was built without OpenCV (the LibTorch-only build): it cannot decode "
+        "--images or --image-dir; give the preprocessed frames with --inputs"};
+  }
+#endif
   for (const auto& [name, text, valid] :
        {std::tuple<const char*, std::string, std::vector<std::string>>{
             "--mode", args.runner.mode, {"crop", "pad"}},
@@ -156,6 +192,49 @@ double msSince(std::chrono::steady_clock::time_point start) {
       .count();
 }
 
+// Every output that `expected_path` also holds (the fixture's extra aggregator layers and our
+// `images` are not compared), each within tolerance * max|expected| + 1e-5 (the parity test's
+// bound). A NaN anywhere fails.
+nlohmann::json compareOutputs(const std::vector<carve::engine::NamedTensor>& outputs,
+                              const std::string& expected_path, double tolerance) {
+  const auto expected = carve::engine::SafetensorsFile::open(expected_path);
+  nlohmann::json tensors = nlohmann::json::object();
+  bool pass = true;
+  double worst = 0.0;
+  for (const auto& [name, tensor] : outputs) {
+    if (!expected.contains(name)) continue;
+    const at::Tensor want = carve::engine::toTensor(expected.tensor(name)).to(at::kDouble);
+    const at::Tensor got = tensor.to(at::kCPU, at::kDouble);
+    if (got.sizes() != want.sizes()) {
+      throw carve::Error("--compare '" + expected_path + "': " + name + " is " +
+                         std::string(c10::str(want.sizes())) + " there but the output is " +
+                         std::string(c10::str(got.sizes())));
+    }
+    const double max_expected = want.abs().max().item<double>();
+    const double err = (got - want).abs().max().item<double>();
+    const double bound = tolerance * max_expected + 1e-5;
+    const bool ok = err <= bound;  // false for NaN
+    const double relative = err / std::max(max_expected, 1e-30);
+    pass = pass && ok;
+    worst = std::isnan(relative) || std::isnan(worst) ? relative + worst  // NaN sticks
+                                                      : std::max(worst, relative);
+    std::cerr << "  " << name << ": max|expected| " << max_expected << ", max abs err " << err
+              << " (bound " << bound << ")" << (ok ? "" : "  BEYOND") << "\n";
+    tensors[name] = {{"max_abs_err", err},
+                     {"max_abs_expected", max_expected},
+                     {"rel_err", relative},
+                     {"pass", ok}};
+  }
+  if (tensors.empty()) {
+    throw carve::Error("--compare '" + expected_path + "' holds none of the output tensors");
+  }
+  return {{"compare", expected_path},
+          {"tolerance", tolerance},
+          {"max_rel_err", worst},
+          {"pass", pass},
+          {"tensors", tensors}};
+}
+
 int run(const Args& args) {
   using Clock = std::chrono::steady_clock;
   std::vector<std::string> files = args.images;
@@ -172,6 +251,9 @@ int run(const Args& args) {
     }
     std::cerr << "inputs: images " << images.sizes() << " from " << args.inputs << "\n";
   } else {
+#ifdef CARVE_NO_OPENCV
+    throw carve::Error("no --inputs: this build cannot decode image files");  // parseArgs refuses
+#else
     std::vector<cv::Mat> frames;
     for (const std::string& path : files) frames.push_back(carve::engine::loadImageRgb(path));
     carve::engine::PreprocessConfig preprocess;
@@ -185,12 +267,13 @@ int run(const Args& args) {
     images = carve::engine::imagesToTensor(carve::engine::preprocessImages(frames, preprocess));
     std::cerr << "preprocess: " << files.size() << " images -> " << images.sizes() << " ("
               << args.runner.mode << ") in " << msSince(start) << " ms\n";
+#endif
   }
 
   start = Clock::now();
   RunnerConfig runner_config = args.runner;
   runner_config.useWholeProcess();  // --threads 0 = all cores, tuned allocator (cpu_runtime.h)
-  carve::engine::Runner runner(runner_config);
+  carve::engine::TensorRunner runner(runner_config);
   std::cerr << "load: " << runner.loadSummary() << " in " << msSince(start) << " ms ("
             << args.runner.device << ", " << args.runner.dtype << ", " << runner.threads()
             << " threads)\n";
@@ -199,10 +282,19 @@ int run(const Args& args) {
   std::cerr << "inference: " << out.inference_ms << " ms for " << images.size(0) << " frames ("
             << images.size(0) * 1000.0 / out.inference_ms << " frames/s)\n";
 
-  start = Clock::now();
-  carve::engine::writeSafetensors(args.out, out.named());
-  std::cerr << "wrote " << args.out << " in " << msSince(start) << " ms\n";
-  return 0;
+  if (!args.out.empty()) {
+    start = Clock::now();
+    carve::engine::writeSafetensors(args.out, out.named());
+    std::cerr << "wrote " << args.out << " in " << msSince(start) << " ms\n";
+  }
+  if (args.compare.empty()) return 0;
+  nlohmann::json report = compareOutputs(out.named(), args.compare, args.tolerance);
+  report["device"] = args.runner.device;
+  report["dtype"] = args.runner.dtype;
+  report["frames"] = images.size(0);
+  report["inference_ms"] = out.inference_ms;
+  std::cout << report.dump() << std::endl;
+  return report["pass"].get<bool>() ? 0 : 3;
 }
 
 }  // namespace

@@ -47,6 +47,10 @@ void usage(std::ostream& out) {
   --frames A:B        only frames A (inclusive) to B (exclusive)
   --resolution M      OctoMap voxel size in metres [0.05]   --max-range M  [4.0]
   --octomap FILE      where to write the map [OUT/map.bt]   --no-map  skip the OctoMap
+  --loop-closure on|off
+                      close loops on revisits (pose graph; report.json "loops") [on]
+  --relevel on|off    re-estimate the gravity map's up from the horizontal surfaces seen so
+                      far and re-level once it has moved (report.json "map_up") [on]
   --no-depth          do not write depth PNGs
   --quiet             no progress bar
 )";
@@ -112,7 +116,17 @@ int main(int argc, char** argv) {
         options.max_range_m = std::stod(value());
       else if (arg == "--octomap")
         options.octomap = value();
-      else if (arg == "--no-map")
+      else if (arg == "--loop-closure") {
+        const std::string v = value();
+        if (v != "on" && v != "off")
+          throw carve::Error("--loop-closure expects on or off, got '" + v + "'");
+        options.loop_closure = v == "on";
+      } else if (arg == "--relevel") {
+        const std::string v = value();
+        if (v != "on" && v != "off")
+          throw carve::Error("--relevel expects on or off, got '" + v + "'");
+        options.relevel = v == "on";
+      } else if (arg == "--no-map")
         options.map = false;
       else if (arg == "--no-depth")
         options.write_depth = false;

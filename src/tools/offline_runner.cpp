@@ -27,6 +27,10 @@
 #include "carve_ros/core/eval/trajectory.h"
 #include "carve_ros/core/eval/trajectory_metrics.h"
 #include "carve_ros/core/eval/video_depth_metrics.h"
+#include "carve_ros/core/geometry/gravity.h"
+#include "carve_ros/core/geometry/rotation.h"
+#include "carve_ros/core/geometry/up_estimator.h"
+#include "carve_ros/core/loop/loop_closer.h"
 #include "carve_ros/core/mapping/octomap_mapper.h"
 #include "carve_ros/core/mapping/point_cloud.h"
 #include "carve_ros/core/stream/engine_factory.h"
@@ -140,6 +144,13 @@ class Progress {
   std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
 };
 
+// A stamp exactly as trajectory.tum writes it (seconds, 6 decimals).
+double tumStamp(std::int64_t stamp_ns) {
+  std::ostringstream out;
+  out << std::fixed << std::setprecision(6) << stamp_ns * 1e-9;
+  return std::stod(out.str());
+}
+
 json windowJson(const stream::WindowResult& w) {
   return json{{"window_id", w.window_id},
               {"keyframes", w.keyframe_ids.size()},
@@ -172,6 +183,9 @@ struct OfflineRunner::Session {
   bool use_calibration = false;  // the dataset's intrinsics become each frame's calibration
   std::unique_ptr<stream::Pipeline> pipeline;
   std::unique_ptr<mapping::OctomapMapper> mapper;
+  std::unique_ptr<loop::LoopCloser> loop;           // with --loop-closure on
+  std::unique_ptr<geometry::UpEstimator> level;     // with --relevel on and a gravity map frame
+  std::unique_ptr<geometry::UpEstimator> gt_level;  // the true up, from the ground truth
 };
 
 // What the streaming loop gathers from the windows, in the map frame the nodelet would publish.
@@ -185,10 +199,22 @@ struct OfflineRunner::Results {
   double inference_ms = 0.0, alignment_ms = 0.0;
   bool gt_depth_written = false;
   std::vector<cv::Mat> eval_gt_depth, eval_depth;  // subsampled, for the depth metrics
+  std::vector<Eigen::Isometry3d> eval_gt_pose;     // of each eval_gt_depth
+  geometry::PinholeCamera eval_gt_camera;          // of the subsampled grid
   std::size_t calibrated_outputs = 0;
   double focal_error_sum = 0.0, focal_error_max = 0.0;
   bool stopped_early = false;
   double total_s = 0.0;
+  // Per estimated pose: its keyframe and the map <- chain transform it was published with, and
+  // the cloud points it added ([begin, end) of cloud.points): what a loop correction re-poses.
+  std::vector<std::int64_t> keyframe_ids;
+  std::vector<Eigen::Isometry3d> T_map_chain;  // the map anchor's, without re-levelling
+  std::vector<Eigen::Matrix3d> R_level;        // the re-levelling in force when it was published
+  Eigen::Matrix3d R_level_now = Eigen::Matrix3d::Identity();
+  json levels = json::array();
+  std::vector<std::pair<std::size_t, std::size_t>> cloud_ranges;
+  json loops = json::array(), loops_rejected = json::array();
+  std::vector<std::pair<std::int64_t, std::int64_t>> loop_keyframes;  // accepted (a, b)
 };
 
 // The trajectory evaluation and what the overview draws (in the ground truth's frame when
@@ -226,6 +252,16 @@ OfflineRunner::Session OfflineRunner::open() const {
     map_config.integrator.resolution_m = options_.resolution_m;
     map_config.integrator.max_range_m = options_.max_range_m;
     s.mapper = std::make_unique<mapping::OctomapMapper>(map_config);
+  }
+  if (options_.loop_closure) {
+    std::optional<geometry::PinholeCamera> camera;
+    if (s.use_calibration) camera = s.dataset->frame(s.begin).ground_truth.camera;
+    const loop::LoopClosureConfig loop_config;
+    s.loop = std::make_unique<loop::LoopCloser>(loop_config, *s.engine, camera);
+  }
+  if (options_.relevel &&
+      stream::mapAlignmentFromName(options_.map_alignment) == stream::MapAlignment::kGravity) {
+    s.level = std::make_unique<geometry::UpEstimator>();
   }
   return s;
 }
@@ -295,6 +331,7 @@ OfflineRunner::Results OfflineRunner::streamFrames(Session& s,
     progress.update(i + 1 - s.begin, s.pipeline->stats().keyframes, r.windows_total);
   }
   collectWindows(s.pipeline->flush(), s, &anchor, &r);
+  applyCorrections(s, &r);
   r.total_s = progress.seconds();
   return r;
 }
@@ -303,13 +340,98 @@ void OfflineRunner::collectWindows(const std::vector<stream::WindowResult>& wind
                                    stream::MapAnchor* anchor, Results* r) const {
   for (const auto& w : windows) {
     anchor->observe(w);
+    if (w.first_in_chain) {
+      // A new map frame: its up is fixed anew by the anchor, re-levelling starts over.
+      r->R_level_now.setIdentity();
+      if (s.level) s.level->reset();
+    }
     const Eigen::Isometry3d T_map_chain = anchor->T_map_chain();
+    Eigen::Isometry3d R_level = Eigen::Isometry3d::Identity();
+    R_level.linear() = r->R_level_now;
     ++r->windows_total;
     r->windows_rejected += w.rejected ? 1 : 0;
     r->inference_ms += w.inference_ms;
     r->alignment_ms += w.alignment_ms + w.output_ms;
     r->windows.push_back(windowJson(w));
-    for (const auto& f : w.frames) collectFrame(f, T_map_chain * f.T_W_C, s, r);
+    for (const auto& f : w.frames) {
+      r->keyframe_ids.push_back(f.keyframe_id);
+      r->T_map_chain.push_back(T_map_chain);
+      r->R_level.push_back(r->R_level_now);
+      collectFrame(f, R_level * T_map_chain * f.T_W_C, s, r);
+    }
+    level(w, s, r);
+    if (!s.loop) continue;
+    for (const loop::LoopEvent& e : s.loop->addWindow(w)) {
+      json entry = {{"keyframe_a", e.keyframe_a},     {"keyframe_b", e.keyframe_b},
+                    {"stamp_a", tumStamp(e.stamp_a)}, {"stamp_b", tumStamp(e.stamp_b)},
+                    {"similarity", e.similarity},     {"inliers", e.inliers},
+                    {"drift_m", e.drift_m},           {"drift_deg", e.drift_deg},
+                    {"measure_ms", e.measure_ms}};
+      if (e.accepted) {
+        entry["correction_m"] = e.correction_m;
+        entry["correction_deg"] = e.correction_deg;
+        entry["optimise_ms"] = e.optimise_ms;
+        entry["graph_nodes"] = e.graph_nodes;
+        entry["graph_edges"] = e.graph_edges;
+        r->loops.push_back(entry);
+        r->loop_keyframes.emplace_back(e.keyframe_a, e.keyframe_b);
+        if (s.level) {
+          // The up estimate follows the corrected poses (in the map frame in force).
+          Eigen::Isometry3d level_now = Eigen::Isometry3d::Identity();
+          level_now.linear() = r->R_level_now;
+          for (const auto& [id, T_W_C] : s.loop->correctedPoses())
+            s.level->updatePose(id, level_now * T_map_chain * T_W_C);
+        }
+      } else {
+        entry["reason"] = e.reason;
+        r->loops_rejected.push_back(entry);
+      }
+    }
+  }
+}
+
+void OfflineRunner::level(const stream::WindowResult& w, Session& s, Results* r) const {
+  if (!s.level || w.rejected || w.frames.empty()) return;
+  const std::size_t first = r->keyframe_ids.size() - w.frames.size();
+  for (std::size_t i = 0; i < w.frames.size(); ++i) {
+    const stream::FrameOutput& f = w.frames[i];
+    s.level->addKeyframe(f.keyframe_id, f.depth, f.confidence, f.camera,
+                         r->estimated[first + i].T_W_C);
+  }
+  const std::optional<Eigen::Matrix3d> R = s.level->proposeRelevel();
+  if (!R) return;
+  const geometry::UpEstimate estimate = s.level->estimate();
+  r->R_level_now = *R * r->R_level_now;
+  s.level->applyCorrection(*R);
+  r->levels.push_back({{"keyframe", w.frames.back().keyframe_id},
+                       {"stamp", tumStamp(w.frames.back().stamp_ns)},
+                       {"angle_deg", estimate.angle_to_current_deg},
+                       {"supporting_keyframes", estimate.supporting_keyframes},
+                       {"keyframes", estimate.keyframes}});
+}
+
+void OfflineRunner::applyCorrections(Session& s, Results* r) const {
+  std::map<mapping::KeyframeId, Eigen::Isometry3d> map_poses;
+  for (std::size_t i = 0; i < r->keyframe_ids.size(); ++i) {
+    // Published as R_level[i] * T_map_chain[i] * T_W_C; final: the last re-levelling and the
+    // loop closer's corrected T_W_C.
+    Eigen::Isometry3d level_then = Eigen::Isometry3d::Identity(), level_now = level_then;
+    level_then.linear() = r->R_level[i];
+    level_now.linear() = r->R_level_now;
+    Eigen::Isometry3d T_W_C = (level_then * r->T_map_chain[i]).inverse() * r->estimated[i].T_W_C;
+    if (s.loop) {
+      if (const auto corrected = s.loop->correctedPose(r->keyframe_ids[i])) T_W_C = *corrected;
+    }
+    const Eigen::Isometry3d corrected = level_now * r->T_map_chain[i] * T_W_C;
+    const Eigen::Isometry3d move = corrected * r->estimated[i].T_W_C.inverse();
+    for (std::size_t p = r->cloud_ranges[i].first; p < r->cloud_ranges[i].second; ++p)
+      r->cloud.points[p] = (move * r->cloud.points[p].cast<double>()).cast<float>();
+    r->estimated[i].T_W_C = corrected;
+    map_poses[r->keyframe_ids[i]] = corrected;
+  }
+  if (s.mapper && (!r->loops.empty() || !r->levels.empty())) {
+    s.mapper->updatePoses(map_poses);
+    s.mapper->waitForRebuild();
   }
 }
 
@@ -343,7 +465,9 @@ void OfflineRunner::collectFrame(const stream::FrameOutput& f, const Eigen::Isom
   std::snprintf(name, sizeof(name), "%06lld.png", static_cast<long long>(f.index));
   if (options_.write_depth)
     cv::imwrite((s.out / "depth" / name).string(), depthToMillimetres(f.depth));
+  const std::size_t cloud_begin = r->cloud.points.size();
   appendWorldPoints(f.depth, f.camera, f.rgb, T_map_C, kCloudStride, &r->cloud);
+  r->cloud_ranges.emplace_back(cloud_begin, r->cloud.points.size());
   if (s.mapper) {
     mapping::PointCloud cloud_C = mapping::depthToPointCloud(f.depth, f.camera, f.rgb, kMapStride);
     s.mapper->insertKeyframe(f.keyframe_id, cloud_C, T_map_C);
@@ -378,6 +502,9 @@ void OfflineRunner::collectGroundTruth(const stream::FrameOutput& f, double stam
       static_cast<double>(f.depth.rows) / source.rgb.rows, f.depth.cols, f.depth.rows);
   appendWorldPoints(gt_depth, gt_cam, cv::Mat(), *gt.T_W_C, kCloudStride, &r->gt_cloud);
   r->eval_gt_depth.push_back(subsample(gt_depth, kDepthEvalStride));
+  r->eval_gt_pose.push_back(*gt.T_W_C);
+  r->eval_gt_camera = gt_cam.scaled(1.0 / kDepthEvalStride, 1.0 / kDepthEvalStride,
+                                    r->eval_gt_depth.back().cols, r->eval_gt_depth.back().rows);
   r->eval_depth.push_back(subsample(f.depth, kDepthEvalStride));
   if (options_.write_depth) {
     fs::create_directories(s.out / "gt_depth");
@@ -444,6 +571,9 @@ OfflineSummary OfflineRunner::report(const Session& s, const Results& r,
                    {"focal_error_mean_abs", focal_error_mean},
                    {"focal_error_max_abs", r.focal_error_max}}},
                  {"per_window", r.windows},
+                 {"loop_closure", static_cast<bool>(s.loop)},
+                 {"loops", r.loops},
+                 {"loops_rejected", r.loops_rejected},
                  {"map", map_json}};
 
   std::ostringstream text;
@@ -463,6 +593,13 @@ OfflineSummary OfflineRunner::report(const Session& s, const Results& r,
          << " max " << r.focal_error_max;
   }
   text << "\n";
+  if (s.loop) {
+    const loop::LoopClosureStats& st = s.loop->stats();
+    text << "  loops        : " << r.loops.size() << " accepted, " << r.loops_rejected.size()
+         << " rejected (" << st.revisits << " keyframes with a verified revisit)\n";
+  } else {
+    text << "  loops        : loop closure off\n";
+  }
   evaluateDepth(r, &report, text);
   Evaluation evaluation = evaluateTrajectoryAndCloud(r, &report, text);
   if (!map_json.is_null()) {
@@ -506,6 +643,56 @@ void OfflineRunner::evaluateDepth(const Results& r, json* report, std::ostream& 
   (*report)["depth"] = depth_json;
 }
 
+void OfflineRunner::evaluateMapUp(const Results& r, const geometry::Sim3& S_gt_est, json* report,
+                                  std::ostream& text) const {
+  if (r.eval_gt_depth.size() < 10 || r.R_level.size() != r.estimated.size()) return;
+  // The true up: the dominant horizontal surfaces of the ground-truth depth over the whole
+  // sequence, searched around the ground-truth cameras' own up.
+  std::vector<Eigen::Isometry3d> gt_poses;
+  for (const auto& p : r.ground_truth) gt_poses.push_back(p.T_W_C);
+  geometry::UpEstimatorConfig config;
+  config.current_up_W = geometry::estimateUpFromCameras(gt_poses);
+  config.pixel_stride = 1;  // already subsampled
+  config.smoothing_radius_px = 1;
+  config.normal_baseline_px = 2;
+  geometry::UpEstimator truth(config);
+  for (std::size_t i = 0; i < r.eval_gt_depth.size(); ++i) {
+    truth.addKeyframe(static_cast<std::int64_t>(i), r.eval_gt_depth[i], cv::Mat(), r.eval_gt_camera,
+                      r.eval_gt_pose[i]);
+  }
+  const Eigen::Vector3d up_gt = truth.estimate().up_W;
+  // The map's orientation in the ground truth's frame from the cameras' orientations (a
+  // rotation average: exact up to the pose noise, unlike the trajectory alignment's rotation,
+  // which a short, nearly straight path leaves free about its direction).
+  Eigen::Matrix3d R_gt_map = S_gt_est.R;
+  if (r.ground_truth.size() == r.estimated.size()) {
+    Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+    for (std::size_t i = 0; i < r.estimated.size(); ++i)
+      sum += r.ground_truth[i].T_W_C.linear() * r.estimated[i].T_W_C.linear().transpose();
+    R_gt_map = geometry::nearestRotation(sum);
+  }
+  const Eigen::Vector3d up_map = (R_gt_map.transpose() * up_gt).normalized();
+  // The map frame in force when keyframe i was published, expressed in the final one.
+  auto errorDeg = [&](std::size_t i) {
+    const Eigen::Vector3d z = r.R_level_now * r.R_level[i].transpose() * Eigen::Vector3d::UnitZ();
+    return std::acos(std::clamp(z.dot(up_map), -1.0, 1.0)) * 180.0 / M_PI;
+  };
+  double max_from_100 = 0.0;
+  for (std::size_t i = 100; i < r.R_level.size(); ++i)
+    max_from_100 = std::max(max_from_100, errorDeg(i));
+  const double first = errorDeg(0), last = errorDeg(r.R_level.size() - 1);
+  (*report)["map_up"] = {{"relevels", r.levels},
+                         {"error_deg_first", first},
+                         {"error_deg_final", last},
+                         {"error_deg_max_from_keyframe_100", max_from_100},
+                         {"true_up_in_ground_truth", {up_gt.x(), up_gt.y(), up_gt.z()}},
+                         {"truth", "dominant horizontal surfaces of the ground-truth depth"}};
+  text << "  map up       : " << first << " deg off the true up at first, " << last
+       << " at the end, " << r.levels.size() << " re-level(s)";
+  if (r.R_level.size() > 100) text << ", max " << max_from_100 << " from keyframe 100 on";
+  text << "\n";
+}
+
 OfflineRunner::Evaluation OfflineRunner::evaluateTrajectoryAndCloud(const Results& r, json* report,
                                                                     std::ostream& text) const {
   Evaluation e;
@@ -527,6 +714,7 @@ OfflineRunner::Evaluation OfflineRunner::evaluateTrajectoryAndCloud(const Result
   for (auto& point : e.overview_points)
     point = ate.S_gt_est.apply(point.cast<double>()).cast<float>();
   for (const auto& p : r.ground_truth) e.gt_poses.push_back(p.T_W_C);
+  evaluateMapUp(r, ate.S_gt_est, report, text);
   if (!r.gt_cloud.points.empty() && !r.cloud.points.empty()) {
     // In the ground truth's frame first (the map frame is levelled, the ground truth's is not);
     // evaluateClouds then refines the alignment as before.
@@ -556,6 +744,14 @@ void OfflineRunner::writeOverview(const Session& s, const Results& r, Evaluation
   overview.estimated_T_W_C = std::move(evaluation.est_poses);
   overview.ground_truth_T_W_C = std::move(evaluation.gt_poses);
   overview.frames = r.strip;
+  std::map<std::int64_t, std::size_t> index_of;
+  for (std::size_t i = 0; i < r.keyframe_ids.size(); ++i) index_of[r.keyframe_ids[i]] = i;
+  for (const auto& [a, b] : r.loop_keyframes) {
+    if (index_of.count(a) && index_of.count(b))
+      overview.loop_edges.emplace_back(index_of[a], index_of[b]);
+  }
+  if (!r.loops.empty())
+    overview.lines.push_back(std::to_string(r.loops.size()) + " loop closures (magenta)");
   cv::imwrite((s.out / "overview.png").string(), eval::renderOverview(overview));
 }
 

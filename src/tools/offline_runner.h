@@ -11,6 +11,7 @@
 #include <nlohmann/json_fwd.hpp>
 
 #include "carve_ros/core/dataset/dataset.h"
+#include "carve_ros/core/geometry/sim3.h"
 #include "carve_ros/core/stream/engine_factory.h"
 #include "carve_ros/core/stream/map_alignment.h"
 #include "carve_ros/core/stream/pipeline.h"
@@ -38,6 +39,8 @@ struct OfflineOptions {
   double max_range_m = 4.0;
   std::string octomap;  // "" = OUT/map.bt
   bool map = true;
+  bool loop_closure = true;  // revisits closed through a pose graph (needs the loop module)
+  bool relevel = true;       // re-estimate the gravity-aligned map's up as the map grows
   bool write_depth = true;
   bool progress = true;
 };
@@ -72,6 +75,11 @@ class OfflineRunner {
                       stream::MapAnchor* anchor, Results* results) const;
   void collectFrame(const stream::FrameOutput& frame, const Eigen::Isometry3d& T_map_C,
                     Session& session, Results* results) const;
+  // Re-levelling: feeds the window's outputs to the up estimator and re-levels the map frame
+  // once the estimate has moved and is supported.
+  void level(const stream::WindowResult& window, Session& session, Results* results) const;
+  // Applies the final loop corrections and re-levelling to the trajectory, the cloud and the map.
+  void applyCorrections(Session& session, Results* results) const;
   void collectGroundTruth(const stream::FrameOutput& frame, double stamp_s,
                           const std::string& depth_name, Session& session, Results* results) const;
   // trajectory.tum, groundtruth.tum, intrinsics(_gt).json, clouds, map; returns the map's
@@ -82,6 +90,9 @@ class OfflineRunner {
   OfflineSummary report(const Session& session, const Results& results,
                         const nlohmann::json& map_json) const;
   void evaluateDepth(const Results& results, nlohmann::json* report, std::ostream& text) const;
+  // The map frame's up against the ground truth's (report "map_up"), over the re-levellings.
+  void evaluateMapUp(const Results& results, const geometry::Sim3& S_gt_est, nlohmann::json* report,
+                     std::ostream& text) const;
   Evaluation evaluateTrajectoryAndCloud(const Results& results, nlohmann::json* report,
                                         std::ostream& text) const;
   void writeOverview(const Session& session, const Results& results, Evaluation evaluation,

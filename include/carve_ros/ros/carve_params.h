@@ -61,6 +61,9 @@ struct CarveNodeletConfig {
   double time_jump_back_s = 1.0;         // a stamp this far behind the last one resets the pipeline
   double depth_sync_tolerance_s = 0.02;  // metric depth pairs with an image this close in time
   int max_path_length = 10000;           // poses kept in the published path
+  // Loop closure (carve::loop::LoopCloser): revisits measured by the engine, a pose graph,
+  // the path, poses, TF and MapCorrection corrected live.
+  bool loop_closure = true;
 
   // The streaming core (keyframes, windows, alignment, outputs, metric scale).
   carve::stream::PipelineConfig pipeline;

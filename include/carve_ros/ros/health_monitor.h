@@ -41,6 +41,16 @@ class HealthMonitor {
   void noteReset(const std::string& reason);
   void noteWindow(const carve::stream::WindowResult& window, double publish_ms,
                   const carve::stream::PipelineStats& stats);
+  // Loop closure: "on", "off" or why it is unavailable.
+  void setLoopClosure(const std::string& state);
+  // One loop window's outcome: accepted with its correction (map units, degrees) and solve time,
+  // or rejected with its reason.
+  void noteLoop(bool accepted, double correction_m, double correction_deg, double optimise_ms,
+                const std::string& reason);
+  // Keyframes kept out of the loop closer: their stamp was not after the previous one.
+  void noteLoopSkipped(std::uint64_t keyframes);
+  // An exception from the loop closer (that window went out uncorrected by it).
+  void noteLoopError(const std::string& what);
 
   void report(diagnostic_updater::DiagnosticStatusWrapper& status);
 
@@ -73,6 +83,9 @@ class HealthMonitor {
   int last_inliers_ = 0;
   bool last_rejected_ = false;
   carve::stream::ScaleEstimate scale_;
+  std::string loop_closure_ = "off", last_loop_reject_, last_loop_error_;
+  std::uint64_t loops_accepted_ = 0, loops_rejected_ = 0, loop_errors_ = 0, loop_skipped_ = 0;
+  double last_loop_m_ = 0.0, last_loop_deg_ = 0.0, last_loop_optimise_ms_ = 0.0;
 };
 
 }  // namespace carve_ros

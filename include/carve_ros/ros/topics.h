@@ -16,5 +16,6 @@ constexpr char kPoints[] = "points";
 constexpr char kPose[] = "pose";
 constexpr char kPath[] = "path";
 constexpr char kWindow[] = "window";
+constexpr char kMapCorrection[] = "map_correction";  // loop closures and re-levelling
 
 }  // namespace carve_ros::topics

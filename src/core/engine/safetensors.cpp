@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <fstream>
 #include <limits>
 #include <sstream>
 #include <unordered_map>
@@ -258,6 +259,52 @@ const TensorView& SafetensorsFile::tensor(const std::string& name) const {
 
 const std::map<std::string, std::string>& SafetensorsFile::metadata() const {
   return impl_->metadata;
+}
+
+void SafetensorsFile::release(const TensorView& view) const {
+  const auto map_begin = reinterpret_cast<std::uintptr_t>(impl_->map);
+  const auto map_end = map_begin + impl_->map_size;
+  const auto begin = reinterpret_cast<std::uintptr_t>(view.data);
+  if (view.data == nullptr || begin < map_begin || begin > map_end ||
+      view.nbytes > map_end - begin) {
+    fail(impl_->path, "release of tensor '" + view.name +
+                          "': its data does not lie in this file's mapping (a view of another "
+                          "file?)");
+  }
+  if (view.nbytes == 0) return;
+  // The mapping is PROT_READ and MAP_PRIVATE, so its pages are never copied on write: dropping
+  // them loses nothing, the next access maps the file's page again.
+  const auto page = static_cast<std::uintptr_t>(sysconf(_SC_PAGESIZE));
+  const std::uintptr_t first = begin / page * page;
+  const std::uintptr_t last = std::min(map_end, (begin + view.nbytes + page - 1) / page * page);
+  // Advisory: on failure the pages merely stay resident.
+  madvise(reinterpret_cast<void*>(first), last - first, MADV_DONTNEED);
+}
+
+std::size_t SafetensorsFile::residentBytes() const {
+  const auto map_begin = reinterpret_cast<std::uintptr_t>(impl_->map);
+  const auto map_end = map_begin + impl_->map_size;
+  std::ifstream smaps("/proc/self/smaps");
+  std::size_t resident_kb = 0;
+  bool inside = false;  // the current smaps entry overlaps the mapping
+  std::string line;
+  while (std::getline(smaps, line)) {
+    std::uintptr_t start = 0, end = 0;
+    char dash = 0;
+    std::istringstream fields(line);
+    if (fields >> std::hex >> start >> dash >> end && dash == '-' &&
+        line.find(':') > line.find(' ')) {  // an entry's address line, not a "Key: value" line
+      inside = start < map_end && end > map_begin;
+      continue;
+    }
+    if (inside && line.compare(0, 4, "Rss:") == 0) {
+      std::istringstream value(line.substr(4));
+      std::size_t kb = 0;
+      value >> kb;
+      resident_kb += kb;
+    }
+  }
+  return resident_kb * 1024;
 }
 
 }  // namespace carve::engine

@@ -208,7 +208,13 @@ LoadReport loadWeights(torch::nn::Module& model, const SafetensorsFile& file,
   }
 
   at::NoGradGuard no_grad;
-  for (const auto& [view, target] : copies) target->tensor.copy_(toTensor(*view));
+  // Tensor by tensor, in file order (sequential reads): convert into the parameter, then drop the
+  // file's pages of that tensor, so that the process holds the model plus about one tensor of
+  // the file instead of the model plus the whole file.
+  for (const auto& [view, target] : copies) {
+    target->tensor.copy_(toTensor(*view));
+    file.release(*view);
+  }
   report.loaded = copies.size();
   for (const auto& prefix : mapping.ignore) {
     const auto it = ignored_counts.find(prefix);

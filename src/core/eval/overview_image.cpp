@@ -12,6 +12,7 @@ namespace {
 
 const cv::Scalar kEstimated(0, 140, 255);    // orange (BGR)
 const cv::Scalar kGroundTruth(60, 200, 60);  // green
+const cv::Scalar kLoop(200, 40, 200);        // magenta: loop closures
 const cv::Scalar kText(30, 30, 30);
 constexpr int kMapSize = 620;
 constexpr int kStripHeight = 150;
@@ -130,6 +131,14 @@ cv::Mat renderTopDown(const OverviewInput& input) {
   };
   drawPath(input.ground_truth_T_W_C, kGroundTruth);
   drawPath(input.estimated_T_W_C, kEstimated);
+  for (const auto& [a, b] : input.loop_edges) {
+    if (a >= input.estimated_T_W_C.size() || b >= input.estimated_T_W_C.size()) continue;
+    const cv::Point pa = toPixel(basis * input.estimated_T_W_C[a].translation());
+    const cv::Point pb = toPixel(basis * input.estimated_T_W_C[b].translation());
+    cv::line(map, pa, pb, kLoop, 2, cv::LINE_AA);
+    cv::circle(map, pa, 4, kLoop, -1, cv::LINE_AA);
+    cv::circle(map, pb, 4, kLoop, -1, cv::LINE_AA);
+  }
   cv::rectangle(map, cv::Rect(0, 0, kMapSize, kMapSize), cv::Scalar(120, 120, 120), 1);
   return map;
 }
@@ -190,7 +199,10 @@ cv::Mat renderOverview(const OverviewInput& input) {
   cv::line(canvas, cv::Point(140, y + 2), cv::Point(168, y + 2), kGroundTruth, 3);
   cv::putText(canvas, "ground truth", cv::Point(174, y + 7), cv::FONT_HERSHEY_SIMPLEX, 0.5, kText,
               1, cv::LINE_AA);
-  cv::putText(canvas, "top-down: walls dark, floor light", cv::Point(300, y + 7),
+  cv::line(canvas, cv::Point(290, y + 2), cv::Point(318, y + 2), kLoop, 3);
+  cv::putText(canvas, "loop", cv::Point(324, y + 7), cv::FONT_HERSHEY_SIMPLEX, 0.5, kText, 1,
+              cv::LINE_AA);
+  cv::putText(canvas, "top-down: walls dark, floor light", cv::Point(380, y + 7),
               cv::FONT_HERSHEY_SIMPLEX, 0.5, kText, 1, cv::LINE_AA);
   top.copyTo(canvas(cv::Rect(10, header, kMapSize, kMapSize)));
   if (!strip.empty()) {

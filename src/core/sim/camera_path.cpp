@@ -57,6 +57,10 @@ Eigen::Vector2d CameraPath::curve(double s) const {
   if (config_.kind == PathKind::kOrbit) {
     return config_.centre_m + Eigen::Vector2d(r.x() * std::cos(s), r.y() * std::sin(s));
   }
+  if (config_.kind == PathKind::kLine) {
+    // From -r.x to +r.x over s in [0, 2 pi]; parameterAt stops it there.
+    return config_.centre_m + Eigen::Vector2d(r.x() * (s / kPi - 1.0), 0.0);
+  }
   // Lemniscate of Gerono: a figure eight crossing the centre.
   return config_.centre_m + Eigen::Vector2d(r.x() * std::sin(s), r.y() * std::sin(s) * std::cos(s));
 }
@@ -66,11 +70,16 @@ Eigen::Vector2d CameraPath::tangent(double s) const {
   if (config_.kind == PathKind::kOrbit) {
     return Eigen::Vector2d(-r.x() * std::sin(s), r.y() * std::cos(s));
   }
+  if (config_.kind == PathKind::kLine) return Eigen::Vector2d(r.x() / kPi, 0.0);
   return Eigen::Vector2d(r.x() * std::cos(s), r.y() * std::cos(2.0 * s));
 }
 
 double CameraPath::parameterAt(double distance_m) const {
   const double lap = lapLength_m();
+  if (config_.kind == PathKind::kLine) {
+    // One pass only: a line that wrapped would jump back to its start.
+    return 2.0 * kPi * std::min(distance_m, lap) / lap;
+  }
   const double laps = std::floor(distance_m / lap);
   const double d = distance_m - laps * lap;
   const auto it = std::upper_bound(arc_length_m_.begin(), arc_length_m_.end(), d);
@@ -86,7 +95,7 @@ Eigen::Isometry3d CameraPath::T_W_C(double time_s) const {
   const Eigen::Vector2d xy = curve(s);
   const double z = config_.height_m + config_.bob_m * wave(time_s, kBobPeriod_s);
 
-  // Orbit: look in across the room centre; figure eight: look along the motion.
+  // Orbit: look in across the room centre; figure eight and line: look along the motion.
   double heading;
   if (config_.kind == PathKind::kOrbit) {
     const Eigen::Vector2d in = config_.centre_m - xy;

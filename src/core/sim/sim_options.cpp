@@ -63,6 +63,8 @@ const char* pathKindName(PathKind kind) {
       return "orbit";
     case PathKind::kLemniscate:
       return "lemniscate";
+    case PathKind::kLine:
+      return "line";
   }
   return "?";
 }
@@ -70,7 +72,8 @@ const char* pathKindName(PathKind kind) {
 PathKind parsePathKind(const std::string& name) {
   if (name == "orbit") return PathKind::kOrbit;
   if (name == "lemniscate") return PathKind::kLemniscate;
-  throw Error("sim option 'path': expected one of orbit, lemniscate, got '" + name + "'");
+  if (name == "line") return PathKind::kLine;
+  throw Error("sim option 'path': expected one of orbit, lemniscate, line, got '" + name + "'");
 }
 
 using Model = geometry::LensDistortion::Model;

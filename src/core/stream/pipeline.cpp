@@ -436,6 +436,7 @@ void Pipeline::emit(Candidate& c, WindowResult* result) {
       builder_.build(c.frame, c.prediction, c.T_W_C, c.depth_scale, scale, c.camera_estimated);
   out.keyframe_id = c.keyframe_id;
   out.window_id = c.window_id;
+  out.source = c.frame;
   TrajectoryEntry entry;
   entry.keyframe_id = c.keyframe_id;
   entry.stamp_ns = c.frame.stamp_ns;

@@ -161,6 +161,65 @@ TEST(Safetensors, BadMetadata) {
                   {"__metadata__", "'k'"});
 }
 
+TEST(Safetensors, ReleaseDropsResidentPagesAndKeepsTheData) {
+  constexpr int kCount = 2 << 20;  // two F32 tensors of 8 MB each
+  std::string data(static_cast<std::size_t>(kCount) * 8, '\0');
+  auto* values = reinterpret_cast<float*>(data.data());
+  for (int i = 0; i < 2 * kCount; ++i) values[i] = static_cast<float>(i % 1000);
+  const std::string n = std::to_string(kCount), bytes = std::to_string(kCount * 4);
+  const auto path =
+      writeRaw("release.safetensors",
+               R"({"a":{"dtype":"F32","shape":[)" + n + R"(],"data_offsets":[0,)" + bytes +
+                   R"(]},"b":{"dtype":"F32","shape":[)" + n + R"(],"data_offsets":[)" + bytes +
+                   "," + std::to_string(kCount * 8) + "]}}",
+               data);
+  const auto file = SafetensorsFile::open(path.string());
+  const auto sum = [&](const TensorView& view) {
+    double total = 0;
+    for (int i = 0; i < kCount; ++i) total += static_cast<const float*>(view.data)[i];
+    return total;
+  };
+  const double sum_a = sum(file.tensor("a")), sum_b = sum(file.tensor("b"));
+  const std::size_t tensor_bytes = static_cast<std::size_t>(kCount) * 4;
+  ASSERT_GE(file.residentBytes(), 2 * tensor_bytes);  // both read: the whole mapping resident
+
+  file.release(file.tensor("a"));
+  const std::size_t after_a = file.residentBytes();
+  EXPECT_LE(after_a, tensor_bytes + (64u << 10));  // only b (and the header page) left
+  // b was not dropped (where the file is mapped in 2 MB huge pages, the one that straddles a and
+  // b goes with a).
+  EXPECT_GE(after_a, tensor_bytes - (2u << 20) - (64u << 10));
+  file.release(file.tensor("b"));
+  EXPECT_LE(file.residentBytes(), 64u << 10);
+
+  // The bytes stay valid: reading again faults them back in from the file.
+  EXPECT_EQ(sum(file.tensor("a")), sum_a);
+  EXPECT_EQ(sum(file.tensor("b")), sum_b);
+  EXPECT_GE(file.residentBytes(), 2 * tensor_bytes);
+  fs::remove(path);  // 16 MB; the mapping keeps the open file alive
+}
+
+TEST(Safetensors, ReleaseOfAnotherFilesViewNamesTheTensor) {
+  const auto path =
+      writeRaw("release_other.safetensors",
+               R"({"a":{"dtype":"F32","shape":[1],"data_offsets":[0,4]}})", floats(1));
+  const auto file = SafetensorsFile::open(path.string());
+  float elsewhere[4] = {};
+  TensorView foreign;
+  foreign.name = "foreign";
+  foreign.data = elsewhere;
+  foreign.nbytes = sizeof(elsewhere);
+  try {
+    file.release(foreign);
+    FAIL() << "expected an error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("'foreign'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(path.string()), std::string::npos) << e.what();
+  }
+  file.release(file.tensor("a"));  // its own views are fine
+  EXPECT_EQ(static_cast<const float*>(file.tensor("a").data)[0], 0.0f);
+}
+
 TEST(Safetensors, OpensFixture) {
   CARVE_REQUIRE_SHARED(dir, "fixtures/vggt_tiny");
   const auto file = SafetensorsFile::open((dir / "inputs.safetensors").string());

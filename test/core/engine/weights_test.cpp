@@ -142,6 +142,24 @@ TEST(Weights, KeyMappingFileErrors) {
   EXPECT_THROW(KeyMapping::fromJsonFile("/nonexistent/mapping.json"), Error);
 }
 
+// A checkpoint is not held twice: after loading, none of the file's pages stay resident.
+TEST(Weights, LoadingReleasesTheFilesPages) {
+  torch::nn::Linear model(1024, 2048);  // 8 MB of F32 weight
+  const auto weight = torch::randn({2048, 1024});
+  const auto bias = torch::randn({2048});
+  const auto path = writeFile("release.safetensors", {{"weight", weight}, {"bias", bias}});
+  const auto file = SafetensorsFile::open(path.string());
+  const LoadReport report = loadWeights(*model, file);
+  EXPECT_EQ(report.loaded, 2u);
+  EXPECT_TRUE(torch::equal(model->weight, weight));
+  EXPECT_TRUE(torch::equal(model->bias, bias));
+  // Without the release the whole 8 MB would be resident here; the header page may stay.
+  EXPECT_LE(file.residentBytes(), 64u << 10) << "of " << weight.numel() * 4 << " bytes";
+  // The file's views still read correctly after the release.
+  EXPECT_TRUE(torch::equal(toTensor(file.tensor("weight")), weight));
+  fs::remove(path);  // 8 MB; the mapping keeps the open file alive
+}
+
 TEST(Weights, ToTensorIsZeroCopyAndRoundTrips) {
   const auto values = torch::randn({2, 5});
   const auto path = writeFile("roundtrip.safetensors", {{"v", values}, {"h", values}}, at::kHalf);

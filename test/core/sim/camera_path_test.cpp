@@ -89,3 +89,35 @@ TEST(CameraPath, RejectsBadConfig) {
 
 }  // namespace
 }  // namespace carve::sim
+
+namespace carve::sim {
+namespace {
+
+TEST(CameraPath, LineCrossesTheRoomOnceAndStops) {
+  CameraPath::Config config;
+  config.kind = PathKind::kLine;
+  config.speed_mps = 0.5;
+  const CameraPath p(config);
+  EXPECT_NEAR(p.lapLength_m(), 2.0 * config.radii_m.x(), 1e-6);
+  const SimScene scene;
+  const double end_s = p.lapLength_m() / config.speed_mps;
+  for (double t = 0.0; t < end_s - 0.05; t += 0.1) {
+    const Eigen::Vector3d a = p.T_W_C(t).translation(), b = p.T_W_C(t + 0.01).translation();
+    EXPECT_NEAR((b - a).head<2>().norm() / 0.01, 0.5, 0.005) << "t=" << t;
+    EXPECT_NEAR(a.y(), config.centre_m.y(), 1e-9);  // straight: it never comes back
+    EXPECT_TRUE(scene.isFree(a)) << "t=" << t << " at " << a.transpose();
+    const auto hit = scene.raycast(a, p.T_W_C(t).linear().col(2));
+    ASSERT_TRUE(hit);
+    EXPECT_GT(hit->distance_m, 0.5);
+  }
+  // Past the far end it stands still there.
+  EXPECT_TRUE(p.T_W_C(end_s + 1.0)
+                  .translation()
+                  .head<2>()
+                  .isApprox(p.T_W_C(end_s + 5.0).translation().head<2>(), 1e-9));
+  EXPECT_EQ(parsePathKind("line"), PathKind::kLine);
+  EXPECT_STREQ(pathKindName(PathKind::kLine), "line");
+}
+
+}  // namespace
+}  // namespace carve::sim

@@ -3,7 +3,7 @@
 #include <string>
 
 #include "carve_ros/core/common/enum_names.h"
-#include "carve_ros/core/engine/preprocess.h"
+#include "carve_ros/core/engine/preprocess_config.h"
 
 namespace carve::engine {
 

@@ -1,32 +1,16 @@
 #pragma once
 
+// PreprocessMode and PreprocessConfig, Torch- and OpenCV-free.
+#include "carve_ros/core/engine/preprocess_config.h"
+
 #include <string>
 #include <vector>
 
 #include <opencv2/core.hpp>
 
-#include "carve_ros/core/common/enum_names.h"
 #include "carve_ros/core/engine/window_prediction.h"
 
 namespace carve::engine {
-
-// The reference loader's two layouts (vggt/utils/load_fn.py, load_and_preprocess_images).
-enum class PreprocessMode {
-  kCrop,  // width -> 518, height -> multiple of 14, centre-cropped to 518 if taller
-  kPad,   // longer side -> 518, shorter -> multiple of 14, padded with white to 518x518
-};
-
-const EnumNames<PreprocessMode>& preprocessModeNames();  // crop, pad
-// The mode called `name`; throws carve::Error listing the names.
-PreprocessMode preprocessModeFromString(const std::string& name);
-const char* preprocessModeName(PreprocessMode mode);
-
-struct PreprocessConfig {
-  PreprocessMode mode = PreprocessMode::kCrop;
-  int target_size_px = 518;
-  int patch_size_px = 14;
-  std::string validate() const;
-};
 
 // One frame as the network sees it: 8-bit RGB at network resolution. Torch-free so that the
 // streaming and ROS layers can colour points with exactly the pixels the network saw; the

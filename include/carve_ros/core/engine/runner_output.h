@@ -4,8 +4,8 @@
 
 #include <ATen/core/Tensor.h>
 
-#include "carve_ros/core/engine/runner.h"
 #include "carve_ros/core/engine/safetensors_writer.h"
+#include "carve_ros/core/engine/tensor_runner.h"
 
 namespace carve::engine {
 

@@ -40,6 +40,17 @@ class SafetensorsFile {
   const TensorView& tensor(const std::string& name) const;  // throws if absent
   const std::map<std::string, std::string>& metadata() const;
 
+  // Drops the pages under `view` (a tensor of this file) from this process's resident memory
+  // (madvise MADV_DONTNEED on the read-only mapping: the bytes stay valid and are read from the
+  // page cache or the disk again on the next access). A loader calls it once it has copied a
+  // tensor, so that a checkpoint is never held twice. Pages shared with a neighbouring tensor are
+  // dropped too (they fault back in when that one is read). Throws carve::Error naming the
+  // tensor when `view` does not point into this file.
+  void release(const TensorView& view) const;
+  // Bytes of this file's mapping resident in this process (from /proc/self/smaps; 0 where that
+  // cannot be read). For tests and memory diagnostics.
+  std::size_t residentBytes() const;
+
  private:
   struct Impl;
   explicit SafetensorsFile(std::unique_ptr<Impl> impl);

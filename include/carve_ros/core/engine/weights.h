@@ -48,7 +48,9 @@ struct LoadReport {
 // Copies every tensor of `file` into `model`'s named_parameters() and named_buffers(), converting
 // F16/BF16/F32 into each parameter's dtype and device. Strict: throws one carve::Error listing
 // every missing parameter, unexpected checkpoint key and shape mismatch (each list capped at 20
-// names plus a count). Nothing is half-loaded: the check happens before any copy.
+// names plus a count). Nothing is half-loaded: the check happens before any copy. Copies tensor
+// by tensor in file order and releases each tensor's file pages once copied
+// (SafetensorsFile::release), so peak memory is the model plus about one tensor, not model + file.
 LoadReport loadWeights(torch::nn::Module& model, const SafetensorsFile& file,
                        const KeyMapping& mapping = {});
 

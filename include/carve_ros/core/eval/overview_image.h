@@ -1,6 +1,7 @@
 #pragma once
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -24,12 +25,15 @@ struct OverviewInput {
   std::vector<Eigen::Vector3f> points_W;
   std::vector<Eigen::Isometry3d> estimated_T_W_C;
   std::vector<Eigen::Isometry3d> ground_truth_T_W_C;  // may be empty
+  // Loop closures: pairs of indices into estimated_T_W_C, drawn as edges between the two poses.
+  std::vector<std::pair<std::size_t, std::size_t>> loop_edges;
   std::vector<OverviewFrame> frames;
 };
 
 // A picture read at a glance: a top-down occupancy view (walls dark, floor light, seen from
 // "up" = the mean of the cameras' up axes, so it needs no gravity) with the estimated (orange)
-// and ground-truth (green) trajectories, and a strip of input / depth / confidence. BGR.
+// and ground-truth (green) trajectories, loop edges (magenta), and a strip of input / depth /
+// confidence. BGR.
 cv::Mat renderOverview(const OverviewInput& input);
 
 }  // namespace carve::eval

@@ -12,9 +12,11 @@ namespace carve::sim {
 enum class PathKind {
   kOrbit,       // an ellipse around the room centre, looking in across the room
   kLemniscate,  // a figure eight through the room centre, looking along the motion
+  kLine,        // straight across the room (2 x radius_x), looking along the motion; it stops
+                // at the far end (a place never revisited: loop closure's precision test)
 };
 
-// "orbit" / "lemniscate"; parsePathKind throws carve::Error listing the valid names.
+// "orbit" / "lemniscate" / "line"; parsePathKind throws carve::Error listing the valid names.
 const char* pathKindName(PathKind kind);
 PathKind parsePathKind(const std::string& name);
 

@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
 
+#include "carve_ros/core/common/frame.h"
 #include "carve_ros/core/geometry/pinhole_camera.h"
 #include "carve_ros/core/stream/metric_scale.h"
 
@@ -38,6 +39,9 @@ struct FrameOutput {
   cv::Mat mask;         // CV_8UC1 255 = valid depth, confident and consistent
   cv::Mat consistency;  // CV_8UC1 255 = point head agrees with unprojected depth
   cv::Mat rgb;          // CV_8UC3 RGB at the depth's resolution (empty if not kept)
+
+  // The input frame this output came from (shares its pixels): what a loop window re-runs.
+  Frame source;
 
   double confidence_threshold = 0.0;  // the absolute value applied to this frame
   double consistent_fraction = 1.0;   // of valid depth pixels
