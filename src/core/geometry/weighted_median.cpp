@@ -57,7 +57,9 @@ double weightedMedian(const std::vector<double>& values, const std::vector<doubl
   return items.back().first;
 }
 
-double percentile(std::vector<double> values, double p) {
+double percentile(std::vector<double> values, double p) { return percentileInPlace(values, p); }
+
+double percentileInPlace(std::vector<double>& values, double p) {
   if (values.empty()) return kNaN;
   p = std::clamp(p, 0.0, 100.0);
   const double pos = p / 100.0 * static_cast<double>(values.size() - 1);

@@ -158,11 +158,13 @@ CalibrationChange applyCalibration(engine::FramePrediction& p,
     const Eigen::Matrix3d R_inv = lu.inverse();
     const Eigen::Matrix3d B = R_inv * A * R;
     const Eigen::Vector3d c = R_inv * (A * t - t);
-    cv::Mat points = p.world_points.clone();  // the engine's buffer may be shared
+    // A new buffer (the engine's may be shared), written in the one pass that reads the old.
+    cv::Mat points(p.world_points.size(), CV_32FC3);
     for (int v = 0; v < points.rows; ++v) {
+      const cv::Vec3f* in = p.world_points.ptr<cv::Vec3f>(v);
       cv::Vec3f* row = points.ptr<cv::Vec3f>(v);
       for (int u = 0; u < points.cols; ++u) {
-        const Eigen::Vector3d X(row[u][0], row[u][1], row[u][2]);
+        const Eigen::Vector3d X(in[u][0], in[u][1], in[u][2]);
         const Eigen::Vector3d Y = B * X + c;
         row[u] = cv::Vec3f(static_cast<float>(Y.x()), static_cast<float>(Y.y()),
                            static_cast<float>(Y.z()));

@@ -1,5 +1,6 @@
 #include "carve_ros/core/stream/frame_output_builder.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -89,7 +90,7 @@ const FrameOutputBuilder::RemapTable& FrameOutputBuilder::table(RemapTable& cach
                                                                 bool to_network) const {
   if (!cache.map_x.empty() && cache.key == key) return cache;
   // key[0..3] = (sx, sy, ox, oy) of the mapping: to the source image x = (u + ox) / sx, to the
-  // network u = x * sx - ox.
+  // network u = x * sx - ox. key[4..5] = the source size.
   cache.key = key;
   cache.map_x.create(height, width, CV_32FC1);
   cache.map_y.create(height, width, CV_32FC1);
@@ -101,7 +102,45 @@ const FrameOutputBuilder::RemapTable& FrameOutputBuilder::table(RemapTable& cach
       my[u] = static_cast<float>(to_network ? (v + key[3]) / key[1] : v * key[1] - key[3]);
     }
   }
+  // What cv::remap would derive from the float maps on every call, done once.
+  cv::convertMaps(cache.map_x, cache.map_y, cache.fixed_xy, cache.fixed_a, CV_16SC2, false);
+  const int src_w = static_cast<int>(key[4]);
+  const int src_h = static_cast<int>(key[5]);
+  const auto nearest = [](float x, int size) {
+    const int i = cv::saturate_cast<short>(x);  // cv::remap's rounding of a float map
+    return i >= 0 && i < size ? i : -1;
+  };
+  cache.col.resize(width);
+  cache.row.resize(height);
+  for (int u = 0; u < width; ++u) cache.col[u] = nearest(cache.map_x.ptr<float>(0)[u], src_w);
+  for (int v = 0; v < height; ++v) cache.row[v] = nearest(cache.map_y.ptr<float>(v)[0], src_h);
   return cache;
+}
+
+cv::Mat FrameOutputBuilder::acquire(int rows, int cols, int type) const {
+  // Room for the outputs of a few windows (a 16-frame window at 518x392 hands out ~30 MB);
+  // beyond that, plain allocations.
+  constexpr std::size_t kMaxPooledBytes = std::size_t{96} << 20;
+  const auto bytes = [](const cv::Mat& m) { return m.total() * m.elemSize(); };
+  const auto released = [](const cv::Mat& m) {
+    return m.u != nullptr && CV_XADD(&m.u->refcount, 0) == 1;  // only the pool holds it
+  };
+  std::size_t pooled = 0;
+  cv::Mat* spare = nullptr;
+  for (cv::Mat& m : pool_) {
+    if (released(m)) {
+      if (m.rows == rows && m.cols == cols && m.type() == type) return m;
+      spare = &m;
+    }
+    pooled += bytes(m);
+  }
+  cv::Mat fresh(rows, cols, type);
+  if (pooled + bytes(fresh) <= kMaxPooledBytes) {
+    pool_.push_back(fresh);
+  } else if (spare && pooled - bytes(*spare) + bytes(fresh) <= kMaxPooledBytes) {
+    *spare = fresh;  // a released image of another shape makes room
+  }
+  return fresh;
 }
 
 FrameOutputBuilder::FrameOutputBuilder(const Config& config) : config_(config) {
@@ -109,6 +148,26 @@ FrameOutputBuilder::FrameOutputBuilder(const Config& config) : config_(config) {
     throw Error("FrameOutputConfig: " + err);
   }
 }
+
+namespace {
+
+// Nearest-neighbour resampling through a separable table: out(v, u) = src(row[v], col[u]), the
+// border value where either is -1. T is the pixel type; out is allocated, of the table's size.
+template <typename T>
+void sampleNearest(const cv::Mat& src, const std::vector<int>& col, const std::vector<int>& row,
+                   T border, cv::Mat& out) {
+  for (int v = 0; v < out.rows; ++v) {
+    T* o = out.ptr<T>(v);
+    if (row[v] < 0) {
+      std::fill(o, o + out.cols, border);
+      continue;
+    }
+    const T* s = src.ptr<T>(row[v]);
+    for (int u = 0; u < out.cols; ++u) o[u] = col[u] >= 0 ? s[col[u]] : border;
+  }
+}
+
+}  // namespace
 
 FrameOutput FrameOutputBuilder::build(
     const Frame& frame, const engine::FramePrediction& p, const Eigen::Isometry3d& T_W_C,
@@ -136,10 +195,13 @@ FrameOutput FrameOutputBuilder::build(
   out.focal_error =
       out.calibrated && p.camera.fx > 0.0 ? out.camera_estimated.fx / p.camera.fx - 1.0 : 0.0;
 
-  // Masks at network resolution.
+  // Masks at network resolution. Pass 1: confidence statistics and the threshold.
   const cv::Mat& conf = p.depth_conf;
-  std::vector<double> values;
-  values.reserve(conf.total() / 4 + 1);
+  // A quarter of the confidences (even u and v) is plenty for a percentile. Written by index
+  // into a buffer sized for all of them: no call in the loop, the sums stay in registers.
+  std::vector<double>& values = sample_;
+  values.resize(static_cast<std::size_t>((conf.rows + 1) / 2) * ((conf.cols + 1) / 2));
+  std::size_t n_values = 0;
   double conf_sum = 0.0;
   int n_valid = 0;
   for (int v = 0; v < conf.rows; ++v) {
@@ -149,37 +211,46 @@ FrameOutput FrameOutputBuilder::build(
       if (!geometry::validDepth(d[u]) || !std::isfinite(c[u])) continue;
       conf_sum += c[u];
       ++n_valid;
-      if (((u | v) & 1) == 0) values.push_back(c[u]);  // a quarter is plenty for a percentile
+      if (((u | v) & 1) == 0) values[n_values++] = c[u];
     }
   }
+  values.resize(n_values);
   out.mean_confidence = n_valid > 0 ? conf_sum / n_valid : 0.0;
   out.confidence_threshold =
       config_.threshold_mode == ConfidenceThreshold::kAbsolute
           ? config_.confidence_threshold
           : (config_.confidence_threshold <= 0.0 || values.empty()
                  ? -std::numeric_limits<double>::infinity()
-                 : geometry::percentile(std::move(values), config_.confidence_threshold));
-  cv::Mat consistency(p.depth.size(), CV_8UC1, cv::Scalar(255));
-  if (!p.world_points.empty() && p.world_points.size() == p.depth.size() && p.camera.valid()) {
-    consistency = geometry::depthPointConsistency(p.depth, p.camera,
-                                                  geometry::poseFromCameraFromWorld(p.T_C_W),
-                                                  p.world_points, config_.consistency);
+                 : geometry::percentileInPlace(values, config_.confidence_threshold));
+  // Pass 2: consistency, mask and output depth together.
+  const bool have_points =
+      !p.world_points.empty() && p.world_points.size() == p.depth.size() && p.camera.valid();
+  std::optional<geometry::DepthPointCheck> check;
+  if (have_points) {
+    check.emplace(p.camera, geometry::poseFromCameraFromWorld(p.T_C_W), config_.consistency);
+    geometry::checkWorldPoints(p.depth, p.world_points);
   }
-  cv::Mat mask(p.depth.size(), CV_8UC1, cv::Scalar(0));
-  cv::Mat depth(p.depth.size(), CV_32FC1);
+  const int rows = p.depth.rows, cols = p.depth.cols;
+  cv::Mat consistency = acquire(rows, cols, CV_8UC1);
+  cv::Mat mask = acquire(rows, cols, CV_8UC1);
+  cv::Mat depth = acquire(rows, cols, CV_32FC1);
   const float thr = static_cast<float>(out.confidence_threshold);
   const float to_output = static_cast<float>(depth_scale * scale.scale);
   int n_consistent = 0;
   for (int v = 0; v < depth.rows; ++v) {
     const float* d = p.depth.ptr<float>(v);
     const float* c = conf.ptr<float>(v);
-    const std::uint8_t* k = consistency.ptr<std::uint8_t>(v);
+    const cv::Vec3f* b = have_points ? p.world_points.ptr<cv::Vec3f>(v) : nullptr;
+    const float y = have_points ? check->rowFactor(v) : 0.0f;
+    std::uint8_t* k = consistency.ptr<std::uint8_t>(v);
     std::uint8_t* m = mask.ptr<std::uint8_t>(v);
     float* o = depth.ptr<float>(v);
     for (int u = 0; u < depth.cols; ++u) {
+      const bool agrees = !have_points || check->agrees(u, y, d[u], b[u]);
+      k[u] = agrees ? 255 : 0;
       const bool valid = geometry::validDepth(d[u]);
-      if (valid && k[u]) ++n_consistent;
-      const bool keep = valid && c[u] >= thr && (!config_.use_consistency || k[u]);
+      if (valid && agrees) ++n_consistent;
+      const bool keep = valid && c[u] >= thr && (!config_.use_consistency || agrees);
       m[u] = keep ? 255 : 0;
       o[u] = valid && (keep || !config_.mask_depth) ? d[u] * to_output : kNaN;
     }
@@ -201,52 +272,52 @@ FrameOutput FrameOutputBuilder::build(
                                           mp.sy / fy,
                                           mp.ox,
                                           mp.oy,
+                                          static_cast<double>(frame.rgb.cols),
+                                          static_cast<double>(frame.rgb.rows),
                                           static_cast<double>(depth.cols),
                                           static_cast<double>(depth.rows),
                                           1,
                                           0,
                                           0,
-                                          0,
-                                          0,
                                           0};
       const RemapTable& t = table(to_network_, key, depth.cols, depth.rows, true);
-      const cv::Mat& map_x = t.map_x;
-      const cv::Mat& map_y = t.map_y;
-      cv::remap(frame.rgb, out.rgb, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+      out.rgb = acquire(depth.rows, depth.cols, frame.rgb.type());
+      cv::remap(frame.rgb, out.rgb, t.fixed_xy, t.fixed_a, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
                 cv::Scalar(255, 255, 255));
     }
     return out;
   }
 
-  // Original resolution: nearest-neighbour (no depth blending across edges).
+  // Original resolution: nearest-neighbour (no depth blending across edges), one separable
+  // table for the four maps.
   out.camera = out.camera_original;
   const Mapping mp = mappingOf(p.preprocess, depth.cols, depth.rows);
   const std::array<double, 12> key = {mp.sx,
                                       mp.sy,
                                       mp.ox,
                                       mp.oy,
+                                      static_cast<double>(depth.cols),
+                                      static_cast<double>(depth.rows),
                                       static_cast<double>(mp.orig_w),
                                       static_cast<double>(mp.orig_h),
                                       0,
                                       0,
                                       0,
-                                      0,
-                                      0,
                                       0};
   const RemapTable& t = table(to_original_, key, mp.orig_w, mp.orig_h, false);
-  const cv::Mat& map_x = t.map_x;
-  const cv::Mat& map_y = t.map_y;
-  cv::remap(depth, out.depth, map_x, map_y, cv::INTER_NEAREST, cv::BORDER_CONSTANT,
-            cv::Scalar(kNaN));
-  cv::remap(conf, out.confidence, map_x, map_y, cv::INTER_NEAREST, cv::BORDER_CONSTANT,
-            cv::Scalar(0));
-  cv::remap(mask, out.mask, map_x, map_y, cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
-  cv::remap(consistency, out.consistency, map_x, map_y, cv::INTER_NEAREST, cv::BORDER_CONSTANT,
-            cv::Scalar(0));
+  out.depth = acquire(mp.orig_h, mp.orig_w, CV_32FC1);
+  out.confidence = acquire(mp.orig_h, mp.orig_w, CV_32FC1);
+  out.mask = acquire(mp.orig_h, mp.orig_w, CV_8UC1);
+  out.consistency = acquire(mp.orig_h, mp.orig_w, CV_8UC1);
+  sampleNearest<float>(depth, t.col, t.row, kNaN, out.depth);
+  sampleNearest<float>(conf, t.col, t.row, 0.0f, out.confidence);
+  sampleNearest<std::uint8_t>(mask, t.col, t.row, 0, out.mask);
+  sampleNearest<std::uint8_t>(consistency, t.col, t.row, 0, out.consistency);
   if (config_.keep_rgb && !frame.rgb.empty()) {
     if (frame.rgb.cols == mp.orig_w && frame.rgb.rows == mp.orig_h) {
       out.rgb = frame.rgb;
     } else {
+      out.rgb = acquire(mp.orig_h, mp.orig_w, frame.rgb.type());
       cv::resize(frame.rgb, out.rgb, cv::Size(mp.orig_w, mp.orig_h), 0, 0, cv::INTER_LINEAR);
     }
   }

@@ -7,6 +7,7 @@
 #include <map>
 #include <random>
 #include <sstream>
+#include <utility>
 
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/engine/preprocess.h"
@@ -437,7 +438,10 @@ void applyPatches(const PatchLabels& labels, const GroundTruthEngine::Config& co
 // The median of the window's known (corrupted) depths, 1 when there is none: what unknown
 // depth reports (the network always answers; its confidence says how little that is worth).
 float medianKnownDepth(const std::vector<NetworkDepth>& maps) {
+  std::size_t pixels = 0;
+  for (const auto& m : maps) pixels += m.depth.total();
   std::vector<float> known;
+  known.reserve(pixels);
   for (const auto& m : maps) {
     for (int v = 0; v < m.depth.rows; ++v) {
       const float* row = m.depth.ptr<float>(v);
@@ -481,14 +485,17 @@ geometry::PinholeCamera reportedCamera(const geometry::PinholeCamera& camera_gt,
 
 // One frame as the network reports it: depth (unknown filled) scaled into the reported window
 // frame, the reported camera and pose, and the point head = depth unprojected with them.
-engine::FramePrediction toPrediction(const NetworkDepth& map, const Eigen::Isometry3d& T_out_C,
+// Takes the map's buffers: its depth becomes the prediction's (filled and scaled in place), its
+// confidence both confidences (nothing writes them).
+engine::FramePrediction toPrediction(NetworkDepth&& map, const Eigen::Isometry3d& T_out_C,
                                      double fov_factor, float fill, float depth_scale) {
   engine::FramePrediction out;
   out.preprocess = map.info;
   const int W = map.info.network_width, H = map.info.network_height;
   out.camera = reportedCamera(map.camera_gt, fov_factor);
   out.T_C_W = geometry::cameraFromWorldFromPose(T_out_C);
-  out.depth = map.depth.clone();
+  out.depth = map.depth;
+  map.depth.release();
   out.world_points.create(H, W, CV_32FC3);
   const Eigen::Matrix3d R = T_out_C.linear();
   const Eigen::Vector3d t = T_out_C.translation();
@@ -506,7 +513,7 @@ engine::FramePrediction toPrediction(const NetworkDepth& map, const Eigen::Isome
     }
   }
   out.depth_conf = map.conf;
-  out.world_points_conf = map.conf.clone();
+  out.world_points_conf = map.conf;
   return out;
 }
 
@@ -560,8 +567,9 @@ engine::WindowPrediction GroundTruthEngine::predict(const std::vector<Frame>& fr
   const float depth_scale = static_cast<float>(S_out_L.scale);
   for (std::size_t i = 0; i < n; ++i) {
     checkCancel("unprojection", i);
-    prediction.frames[i] = toPrediction(maps[i], S_out_L.applyToPose(poses.T_L_C_reported[i]),
-                                        fov_factor, fill, depth_scale);
+    prediction.frames[i] =
+        toPrediction(std::move(maps[i]), S_out_L.applyToPose(poses.T_L_C_reported[i]), fov_factor,
+                     fill, depth_scale);
   }
   prediction.inference_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();

@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
+#include <utility>
 
 #include "carve_ros/core/common/enum_names.h"
 #include "carve_ros/core/common/error.h"
@@ -71,12 +73,14 @@ double medianConfidence(const cv::Mat& conf, const cv::Mat& depth, int stride) {
   return geometry::median(std::move(values));
 }
 
+// Column i of src / dst and entry i of the vectors describe one pixel of a shared frame.
 struct Correspondences {
-  std::vector<Eigen::Vector3d> src;  // window frame
-  std::vector<Eigen::Vector3d> dst;  // global frame
-  std::vector<double> weight;
+  Eigen::Matrix3Xd src;  // window frame
+  Eigen::Matrix3Xd dst;  // global frame
+  Eigen::VectorXd weight;
   std::vector<double> ratio;  // global depth / window depth
   std::vector<double> depth_global;
+  Eigen::Index size() const { return src.cols(); }
 };
 
 void checkFrame(const AnchorFrame& a, const engine::FramePrediction& p, std::size_t i) {
@@ -99,41 +103,118 @@ void checkFrame(const AnchorFrame& a, const engine::FramePrediction& p, std::siz
   if (!a.camera.valid()) bad("the anchor's camera is not valid");
 }
 
+// Calls f(u, v, da, dp, ca, cp) for each sampled pixel of a shared frame that both windows
+// trust: valid depth in both, confidence above both thresholds.
+template <typename F>
+void forEachCorrespondence(const AnchorFrame& a, const engine::FramePrediction& p, int stride,
+                           double min_a, double min_p, F&& f) {
+  for (int v = 0; v < a.depth.rows; v += stride) {
+    const float* da = a.depth.ptr<float>(v);
+    const float* dp = p.depth.ptr<float>(v);
+    const float* ca = a.confidence.ptr<float>(v);
+    const float* cp = p.depth_conf.ptr<float>(v);
+    for (int u = 0; u < a.depth.cols; u += stride) {
+      if (!geometry::validDepth(da[u]) || !geometry::validDepth(dp[u])) continue;
+      if (!(ca[u] > min_a) || !(cp[u] > min_p)) continue;
+      f(u, v, da[u], dp[u], ca[u], cp[u]);
+    }
+  }
+}
+
 Correspondences collect(const std::vector<AnchorFrame>& anchors,
                         const std::vector<engine::FramePrediction>& shared,
                         const WindowAlignerConfig& config) {
-  Correspondences c;
   const int stride = config.pixel_stride;
+  // Counted first, then written in place: each array is allocated once at its final size.
+  std::vector<std::pair<double, double>> min_conf(anchors.size());
+  Eigen::Index count = 0;
   for (std::size_t j = 0; j < anchors.size(); ++j) {
     const AnchorFrame& a = anchors[j];
     const engine::FramePrediction& p = shared[j];
     checkFrame(a, p, j);
-    const double min_a =
-        config.min_relative_confidence * medianConfidence(a.confidence, a.depth, stride);
-    const double min_p =
-        config.min_relative_confidence * medianConfidence(p.depth_conf, p.depth, stride);
-    const Eigen::Isometry3d T_L_C = geometry::poseFromCameraFromWorld(p.T_C_W);
-    for (int v = 0; v < a.depth.rows; v += stride) {
-      const float* da = a.depth.ptr<float>(v);
-      const float* dp = p.depth.ptr<float>(v);
-      const float* ca = a.confidence.ptr<float>(v);
-      const float* cp = p.depth_conf.ptr<float>(v);
-      for (int u = 0; u < a.depth.cols; u += stride) {
-        if (!geometry::validDepth(da[u]) || !geometry::validDepth(dp[u])) continue;
-        if (!(ca[u] > min_a) || !(cp[u] > min_p)) continue;
-        // The same ray (the anchor's intrinsics) for both windows: each window's own FoV
-        // estimate differs by a few percent, which would otherwise bend the scale.
-        const Eigen::Vector3d ray = a.camera.ray(u, v);
-        c.dst.push_back(a.T_W_C * (static_cast<double>(da[u]) * ray));
-        c.src.push_back(T_L_C * (static_cast<double>(dp[u]) * ray));
-        c.weight.push_back(std::sqrt(static_cast<double>(ca[u]) * cp[u]));
-        c.ratio.push_back(static_cast<double>(da[u]) / dp[u]);
-        c.depth_global.push_back(da[u]);
-      }
-    }
+    min_conf[j] = {
+        config.min_relative_confidence * medianConfidence(a.confidence, a.depth, stride),
+        config.min_relative_confidence * medianConfidence(p.depth_conf, p.depth, stride)};
+    forEachCorrespondence(a, p, stride, min_conf[j].first, min_conf[j].second,
+                          [&](int, int, float, float, float, float) { ++count; });
+  }
+  Correspondences c;
+  c.src.resize(3, count);
+  c.dst.resize(3, count);
+  c.weight.resize(count);
+  c.ratio.resize(count);
+  c.depth_global.resize(count);
+  Eigen::Index n = 0;
+  for (std::size_t j = 0; j < anchors.size(); ++j) {
+    const AnchorFrame& a = anchors[j];
+    const Eigen::Isometry3d T_L_C = geometry::poseFromCameraFromWorld(shared[j].T_C_W);
+    forEachCorrespondence(a, shared[j], stride, min_conf[j].first, min_conf[j].second,
+                          [&](int u, int v, float da, float dp, float ca, float cp) {
+                            // The same ray (the anchor's intrinsics) for both windows: each
+                            // window's own FoV estimate differs by a few percent, which would
+                            // otherwise bend the scale.
+                            const Eigen::Vector3d ray = a.camera.ray(u, v);
+                            c.dst.col(n) = a.T_W_C * (static_cast<double>(da) * ray);
+                            c.src.col(n) = T_L_C * (static_cast<double>(dp) * ray);
+                            c.weight[n] = std::sqrt(static_cast<double>(ca) * cp);
+                            c.ratio[n] = static_cast<double>(da) / dp;
+                            c.depth_global[n] = da;
+                            ++n;
+                          });
   }
   return c;
 }
+
+// The depth ratios with their weights, sorted once for the two weighted medians of
+// kMedianScalePoints. Same order and sums as geometry::weightedMedian (items sorted by
+// (value, weight), the total summed in input order), so the results are the same. Sorts
+// indices, not copies: a window has ~50k correspondences.
+class SortedRatios {
+ public:
+  SortedRatios(const std::vector<double>& ratio, const Eigen::VectorXd& weight)
+      : ratio_(ratio), weight_(weight) {
+    order_.reserve(ratio.size());
+    for (std::size_t i = 0; i < ratio.size(); ++i) {
+      if (used(i)) order_.push_back(static_cast<int>(i));
+    }
+    std::sort(order_.begin(), order_.end(), [&](int a, int b) {
+      return ratio_[a] < ratio_[b] || (ratio_[a] == ratio_[b] && weight_[a] < weight_[b]);
+    });
+  }
+
+  // Weighted median over the correspondences i with keep[i] (all when keep is empty).
+  double median(const std::vector<char>& keep) const {
+    const auto kept = [&](std::size_t i) { return keep.empty() || keep[i]; };
+    double total = 0.0;
+    for (std::size_t i = 0; i < ratio_.size(); ++i) {
+      if (kept(i) && used(i)) total += weight_[static_cast<Eigen::Index>(i)];
+    }
+    const double half = 0.5 * total;
+    double acc = 0.0;
+    int last = -1;
+    for (const int i : order_) {
+      if (!kept(i)) continue;
+      // Exactly half the weight below: every point between this and the next minimises.
+      if (last >= 0 && std::abs(acc - half) <= 1e-12 * total) {
+        return 0.5 * (ratio_[last] + ratio_[i]);
+      }
+      if (last >= 0 && acc > half) return ratio_[last];
+      acc += weight_[i];
+      last = i;
+    }
+    return last >= 0 ? ratio_[last] : std::numeric_limits<double>::quiet_NaN();
+  }
+
+ private:
+  // The inputs geometry::weightedMedian keeps.
+  bool used(std::size_t i) const {
+    const double w = weight_[static_cast<Eigen::Index>(i)];
+    return w > 0.0 && std::isfinite(w) && std::isfinite(ratio_[i]);
+  }
+  const std::vector<double>& ratio_;
+  const Eigen::VectorXd& weight_;
+  std::vector<int> order_;  // used inputs sorted by (ratio, weight)
+};
 
 // S_W_L from the shared frames' poses under a given scale: per frame R = R_W_C R_L_C^T,
 // t = t_W_C - s R t_L_C, averaged.
@@ -209,22 +290,19 @@ AlignmentReport WindowAligner::align(const std::vector<AnchorFrame>& anchors,
     return report;
   }
   const Correspondences c = collect(anchors, shared, config_);
-  const int n = static_cast<int>(c.src.size());
+  const int n = static_cast<int>(c.size());
   report.correspondences = n;
   if (n < config_.min_inliers) {
     report.reason = "too few correspondences: " + std::to_string(n) + " < " +
                     std::to_string(config_.min_inliers);
     return report;
   }
-  Eigen::Matrix3Xd src(3, n), dst(3, n);
-  Eigen::VectorXd prior(n);
-  for (int i = 0; i < n; ++i) {
-    src.col(i) = c.src[i];
-    dst.col(i) = c.dst[i];
-    prior[i] = c.weight[i];
-  }
+  const Eigen::Matrix3Xd& src = c.src;
+  const Eigen::Matrix3Xd& dst = c.dst;
+  const Eigen::VectorXd& prior = c.weight;
   const double median_depth = geometry::median(c.depth_global);
-  const double s0 = geometry::weightedMedian(c.ratio, c.weight);
+  const SortedRatios ratios(c.ratio, c.weight);
+  const double s0 = ratios.median({});
   if (!(s0 > 0.0) || !std::isfinite(s0)) {
     report.reason = "no valid depth ratio";
     return report;
@@ -242,12 +320,12 @@ AlignmentReport WindowAligner::align(const std::vector<AnchorFrame>& anchors,
       fit = geometry::robustUmeyama(src, dst, prior, initial, robust);
       if (fit.ok) {
         // Re-take the median ratio over the inliers only, then settle R, t under it.
-        std::vector<double> w(n);
+        // fit.residuals are those of fit.transform.
+        std::vector<char> inlier(n);
         for (int i = 0; i < n; ++i) {
-          const double r = (dst.col(i) - fit.transform.apply(src.col(i))).norm();
-          w[i] = r <= config_.inlier_relative_depth * c.depth_global[i] ? c.weight[i] : 0.0;
+          inlier[i] = fit.residuals[i] <= config_.inlier_relative_depth * c.depth_global[i];
         }
-        const double s1 = geometry::weightedMedian(c.ratio, w);
+        const double s1 = ratios.median(inlier);
         if (s1 > 0.0 && std::isfinite(s1)) {
           geometry::Sim3 start = fit.transform;
           start.scale = s1;
@@ -272,7 +350,7 @@ AlignmentReport WindowAligner::align(const std::vector<AnchorFrame>& anchors,
   report.S_W_L = fit.transform;
   double sum_sq = 0.0;
   for (int i = 0; i < n; ++i) {
-    const double r = (dst.col(i) - fit.transform.apply(src.col(i))).norm();
+    const double r = fit.residuals[i];  // those of fit.transform
     if (r <= config_.inlier_relative_depth * c.depth_global[i]) {
       ++report.inliers;
       sum_sq += r * r;
@@ -294,7 +372,6 @@ AlignmentReport WindowAligner::align(const std::vector<AnchorFrame>& anchors,
         std::max(report.pose_translation_rel,
                  (T_W_C.translation() - anchors[j].T_W_C.translation()).norm() / median_depth);
   }
-
   std::ostringstream why;
   if (report.inliers < config_.min_inliers) {
     why << "too few inliers: " << report.inliers << " < " << config_.min_inliers;

@@ -75,6 +75,64 @@ TEST(FrameOutputBuilder, OriginalResolutionUndoesCropAndResize) {
   EXPECT_TRUE(std::isnan(out.depth.at<float>(479, 320)));
 }
 
+// The builder reuses its output images once nobody holds them: an output still held (by a
+// publisher queue, a keyframe store) must keep its pixels while later frames are built.
+TEST(FrameOutputBuilder, AHeldOutputKeepsItsPixelsWhileLaterFramesAreBuilt) {
+  for (const DepthResolution resolution : {DepthResolution::kNetwork, DepthResolution::kOriginal}) {
+    FrameOutputConfig config;
+    config.resolution = resolution;
+    config.confidence_threshold = 0.0;
+    const FrameOutputBuilder builder(config);
+    Frame frame;
+    frame.rgb = cv::Mat(480, 640, CV_8UC3, cv::Scalar(10, 20, 30));
+    const FrameOutput held =
+        builder.build(frame, croppedPrediction(), Eigen::Isometry3d::Identity(), 1.0, {});
+    const cv::Mat depth = held.depth.clone(), rgb = held.rgb.clone(), mask = held.mask.clone();
+    for (int i = 0; i < 4; ++i) {
+      auto p = croppedPrediction();
+      p.depth.setTo(5.0f + i);
+      frame.rgb = cv::Mat(480, 640, CV_8UC3, cv::Scalar(100 + i, 0, 0));  // a new input image
+      const FrameOutput later = builder.build(frame, p, Eigen::Isometry3d::Identity(), 1.0, {});
+      EXPECT_NE(later.depth.data, held.depth.data);
+      EXPECT_NE(later.rgb.data, held.rgb.data);
+    }
+    EXPECT_EQ(cv::norm(held.depth, depth, cv::NORM_INF | cv::NORM_RELATIVE), 0.0);
+    EXPECT_EQ(cv::norm(held.rgb, rgb, cv::NORM_INF), 0.0);
+    EXPECT_EQ(cv::norm(held.mask, mask, cv::NORM_INF), 0.0);
+  }
+}
+
+// Original resolution samples the network maps by a per-row/per-column table: the same as
+// OpenCV's nearest-neighbour remap of the crop-and-resize.
+TEST(FrameOutputBuilder, OriginalResolutionMatchesANearestNeighbourRemap) {
+  FrameOutputConfig config;
+  config.resolution = DepthResolution::kOriginal;
+  config.confidence_threshold = 0.0;
+  const FrameOutputBuilder builder(config);
+  auto p = croppedPrediction();
+  for (int v = 0; v < p.depth.rows; ++v)
+    for (int u = 0; u < p.depth.cols; ++u) p.depth.at<float>(v, u) = 1.0f + 0.001f * u + 0.01f * v;
+  p.world_points = geometry::unprojectDepth(p.depth, p.camera);
+  const FrameOutput out = builder.build(Frame{}, p, Eigen::Isometry3d::Identity(), 1.0, {});
+  const double sx = 518.0 / 640.0, sy = 389.0 / 480.0;
+  int compared = 0;
+  for (int y = 0; y < 480; y += 7) {
+    for (int x = 0; x < 640; x += 7) {
+      const float expected_u = static_cast<float>(x * sx),
+                  expected_v = static_cast<float>(y * sy - 5.5);
+      const int u = static_cast<int>(std::lround(expected_u)),
+                v = static_cast<int>(std::lround(expected_v));
+      if (u < 1 || v < 1 || u >= 517 || v >= 377) continue;  // rounding ties at the border
+      if (std::abs(expected_u - std::floor(expected_u) - 0.5f) < 0.01f ||
+          std::abs(expected_v - std::floor(expected_v) - 0.5f) < 0.01f)
+        continue;  // exactly between two pixels: either is nearest
+      EXPECT_FLOAT_EQ(out.depth.at<float>(y, x), p.depth.at<float>(v, u)) << x << "," << y;
+      ++compared;
+    }
+  }
+  EXPECT_GT(compared, 4000);
+}
+
 TEST(FrameOutputBuilder, RejectsBadConfig) {
   FrameOutputConfig config;
   config.confidence_threshold = 100.0;

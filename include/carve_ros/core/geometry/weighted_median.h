@@ -14,6 +14,8 @@ double weightedMedian(const std::vector<double>& values, const std::vector<doubl
 
 // Linear-interpolated percentile, p in [0, 100]. NaN when empty.
 double percentile(std::vector<double> values, double p);
+// The same on a buffer it may reorder (no copy: per frame on ~50k confidences).
+double percentileInPlace(std::vector<double>& values, double p);
 
 // Median absolute deviation from the median (unscaled). NaN when empty.
 double medianAbsoluteDeviation(const std::vector<double>& values);

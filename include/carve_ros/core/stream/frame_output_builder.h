@@ -38,7 +38,9 @@ struct FrameOutputConfig {
 
 // Turns one frame of an aligned window into a FrameOutput: global pose and depth in output
 // units, intrinsics at network and original resolution, confidence, masks. Not thread-safe: it
-// caches the resampling tables (one preprocessing is shared by a whole stream).
+// caches the resampling tables (one preprocessing is shared by a whole stream) and reuses the
+// images of outputs that every consumer has released (a consumer that still holds an output
+// keeps it to itself: it is never written again).
 class FrameOutputBuilder {
  public:
   using Config = FrameOutputConfig;
@@ -56,14 +58,26 @@ class FrameOutputBuilder {
   struct RemapTable {
     std::array<double, 12> key{};
     cv::Mat map_x, map_y;
+    cv::Mat fixed_xy, fixed_a;  // map_x/map_y in cv::convertMaps' fixed point (bilinear remap)
+    // Nearest neighbour is separable: output column u reads source column col[u], output row v
+    // source row row[v]; -1 = outside the source (border value). As cv::remap rounds map_x/y.
+    std::vector<int> col, row;
   };
   // Tables mapping output pixels to source pixels, rebuilt when the key changes.
   const RemapTable& table(RemapTable& cache, const std::array<double, 12>& key, int width,
                           int height, bool to_network) const;
 
+  // An image of this shape: a pooled one that every consumer has released, else a new one
+  // (pooled while the pool stays within its byte budget). Rewriting a released output instead
+  // of a fresh allocation saves its page faults (~200 for a 518x392 float map, ~10 us each on
+  // this VM).
+  cv::Mat acquire(int rows, int cols, int type) const;
+
   const Config config_;
-  mutable RemapTable to_network_;   // network pixel -> source image pixel (rgb)
-  mutable RemapTable to_original_;  // original pixel -> network pixel (depth, masks)
+  mutable std::vector<cv::Mat> pool_;
+  mutable std::vector<double> sample_;  // confidences for the percentile, reused per frame
+  mutable RemapTable to_network_;       // network pixel -> source image pixel (rgb)
+  mutable RemapTable to_original_;      // original pixel -> network pixel (depth, masks)
 };
 
 // Network-pixel camera -> the camera of the source image (undoes resize and crop/pad).
