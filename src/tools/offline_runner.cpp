@@ -145,11 +145,7 @@ class Progress {
 };
 
 // A stamp exactly as trajectory.tum writes it (seconds, 6 decimals).
-double tumStamp(std::int64_t stamp_ns) {
-  std::ostringstream out;
-  out << std::fixed << std::setprecision(6) << stamp_ns * 1e-9;
-  return std::stod(out.str());
-}
+double tumStamp(std::int64_t stamp_ns) { return std::stod(eval::formatTumStamp(stamp_ns * 1e-9)); }
 
 json windowJson(const stream::WindowResult& w) {
   return json{{"window_id", w.window_id},

@@ -53,6 +53,12 @@ Trajectory readTumTrajectory(const std::filesystem::path& file) {
   return trajectory;
 }
 
+std::string formatTumStamp(double stamp_s) {
+  std::ostringstream out;
+  out << std::fixed << std::setprecision(6) << stamp_s;
+  return out.str();
+}
+
 void writeTumTrajectory(const std::filesystem::path& file, const Trajectory& trajectory) {
   std::ofstream out(file);
   if (!out) throw Error("cannot write trajectory file " + file.string());
@@ -61,9 +67,9 @@ void writeTumTrajectory(const std::filesystem::path& file, const Trajectory& tra
     Eigen::Quaterniond q(pose.T_W_C.linear());
     if (q.w() < 0.0) q.coeffs() *= -1.0;
     const Eigen::Vector3d t = pose.T_W_C.translation();
-    out << std::fixed << std::setprecision(6) << pose.stamp_s << std::setprecision(9) << ' '
-        << t.x() << ' ' << t.y() << ' ' << t.z() << ' ' << q.x() << ' ' << q.y() << ' ' << q.z()
-        << ' ' << q.w() << '\n';
+    out << formatTumStamp(pose.stamp_s) << std::fixed << std::setprecision(9) << ' ' << t.x() << ' '
+        << t.y() << ' ' << t.z() << ' ' << q.x() << ' ' << q.y() << ' ' << q.z() << ' ' << q.w()
+        << '\n';
   }
   if (!out) throw Error("failed writing trajectory file " + file.string());
 }

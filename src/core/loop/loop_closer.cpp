@@ -8,6 +8,7 @@
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/geometry/rotation.h"
 #include "carve_ros/core/geometry/unprojection.h"
+#include "carve_ros/core/geometry/weighted_median.h"
 
 namespace carve::loop {
 namespace {
@@ -28,17 +29,15 @@ Eigen::Isometry3d toPose(const geometry::Sim3& S) {
   return T;
 }
 
+// NaN when no pixel is valid.
 double medianDepth(const cv::Mat& depth) {
-  std::vector<float> values;
+  std::vector<double> values;
   for (int v = 0; v < depth.rows; v += 2) {
     const float* row = depth.ptr<float>(v);
     for (int u = 0; u < depth.cols; u += 2)
       if (geometry::validDepth(row[u])) values.push_back(row[u]);
   }
-  if (values.empty()) return 0.0;
-  auto mid = values.begin() + values.size() / 2;
-  std::nth_element(values.begin(), mid, values.end());
-  return *mid;
+  return geometry::median(std::move(values));
 }
 
 // The loop window's prediction of one frame on the anchors' half grid.
@@ -254,8 +253,9 @@ std::optional<geometry::Sim3> LoopCloser::measure(std::int64_t keyframe_a, std::
   }
 
   stream::WindowAligner aligner(config_.alignment);
+  std::vector<stream::AnchorFrame> anchors;  // of the side last aligned
   auto alignSide = [&](std::size_t begin, std::size_t end, stream::AlignmentReport* report) {
-    std::vector<stream::AnchorFrame> anchors;
+    anchors.clear();
     std::vector<engine::FramePrediction> shared;
     for (std::size_t i = begin; i < end; ++i) {
       anchors.push_back(KeyframeStore::anchor(*stored[i]));
@@ -273,6 +273,10 @@ std::optional<geometry::Sim3> LoopCloser::measure(std::int64_t keyframe_a, std::
     event->reason = "loop window to the revisited side: " + event->side_a.reason;
     return std::nullopt;
   }
+  const auto anchor_a = std::find_if(anchors.begin(), anchors.end(), [&](const auto& anchor) {
+    return anchor.keyframe_id == keyframe_a;
+  });
+  const double depth = anchor_a == anchors.end() ? 0.0 : medianDepth(anchor_a->depth);
   if (!alignSide(side_a.size(), frames.size(), &event->side_b)) {
     event->reason = "loop window to the current side: " + event->side_b.reason;
     return std::nullopt;
@@ -289,7 +293,6 @@ std::optional<geometry::Sim3> LoopCloser::measure(std::int64_t keyframe_a, std::
 
   const geometry::Sim3 S_a_b = S_W_a.inverse() * S_WA_WB * S_W_b;
   const double path = path_length_[keyframe_b] - path_length_[keyframe_a];
-  const double depth = medianDepth(KeyframeStore::anchor(a).depth);
   const double max_drift =
       config_.max_drift_per_path * path + config_.min_drift_floor_depth * depth;
   std::ostringstream why;

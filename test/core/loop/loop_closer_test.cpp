@@ -61,7 +61,8 @@ LoopRun runSim(const std::string& spec, bool fail_loops = false) {
   }
   stream::PipelineConfig config;
   stream::Pipeline pipeline(config, *engine);
-  run.closer = std::make_unique<LoopCloser>(LoopClosureConfig{}, *engine);
+  const LoopClosureConfig loop_config;
+  run.closer = std::make_unique<LoopCloser>(loop_config, *engine);
   const auto dataset = dataset::openDataset(spec);
   auto feed = [&](const std::vector<stream::WindowResult>& results) {
     for (const auto& w : results) {
@@ -181,13 +182,14 @@ TEST(KeyframeStore, RefusesOldIdsAndOutputsWithoutTheirImage) {
 // --- LoopCloser -------------------------------------------------------------------------------
 
 TEST(LoopCloser, ConfigNamesTheBadField) {
-  LoopClosureConfig config;
+  const LoopClosureConfig defaults;
+  EXPECT_TRUE(defaults.validate().empty());
+  LoopClosureConfig config = defaults;
   config.side_keyframes = 9;  // the two sides would overlap within the keyframe gap
   EXPECT_NE(config.validate().find("side_keyframes"), std::string::npos);
-  config = LoopClosureConfig{};
+  config = defaults;
   config.max_baseline_depth = 0.0;
   EXPECT_NE(config.validate().find("max_baseline_depth"), std::string::npos);
-  EXPECT_TRUE(LoopClosureConfig{}.validate().empty());
 }
 
 TEST(LoopCloser, ClosesTheOrbitsSecondTurnWithTrueLoopsAndPullsItBack) {
@@ -237,7 +239,8 @@ TEST(LoopCloser, AStraightLineNeverCloses) {
 
 TEST(LoopCloser, LeavesOutKeyframesOlderThanTheLastOneTaken) {
   stream::GroundTruthEngine engine(stream::GroundTruthEngine::Config{});
-  LoopCloser closer(LoopClosureConfig{}, engine);
+  const LoopClosureConfig loop_config;
+  LoopCloser closer(loop_config, engine);
   stream::WindowResult first, late;
   for (int id : {0, 1, 2}) first.frames.push_back(output(id, 160, 120));
   late.frames.push_back(output(3, 160, 120));

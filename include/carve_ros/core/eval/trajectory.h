@@ -20,6 +20,9 @@ using Trajectory = std::vector<StampedPose>;
 // naming the file and line on malformed input; the result is sorted by stamp.
 Trajectory readTumTrajectory(const std::filesystem::path& file);
 void writeTumTrajectory(const std::filesystem::path& file, const Trajectory& trajectory);
+// A stamp as writeTumTrajectory writes it (seconds, 6 decimals): what reports quote to match
+// trajectory.tum lines exactly.
+std::string formatTumStamp(double stamp_s);
 
 // Index pairs (a, b) with |a.stamp - b.stamp| <= max_dt_s, matched one-to-one greedily by
 // smallest time difference (as the TUM benchmark's associate.py), sorted by a's stamp.
