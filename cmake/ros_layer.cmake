@@ -27,11 +27,12 @@ macro(carve_ros_build_ros_layer)
     target_include_directories(carve_nodelets SYSTEM PUBLIC ${octomap_msgs_INCLUDE_DIRS})
   endif()
   add_dependencies(carve_nodelets ${PROJECT_NAME}_generate_messages_cpp ${catkin_EXPORTED_TARGETS})
-  # ~loop_closure: the loop module exists when Ceres was found (src/core/loop/module.cmake).
-  if(TARGET carve_loop)
-    target_link_libraries(carve_nodelets PUBLIC carve_loop)
-    target_compile_definitions(carve_nodelets PRIVATE CARVE_HAVE_LOOP_CLOSURE)
+  # The map frame, loop closure and re-levelling (carve::loop::MapBuilder) need the loop module,
+  # which needs Ceres (Debian libceres-dev, scripts/install_deps).
+  if(NOT TARGET carve_loop)
+    message(FATAL_ERROR "carve_ros: the nodelets need Ceres (libceres-dev) for the loop module")
   endif()
+  target_link_libraries(carve_nodelets PUBLIC carve_loop)
 
   # ROS tools run through scripts/carve (they need ROS libraries, unlike src/tools).
   if(TARGET carve_dataset)

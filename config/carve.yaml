@@ -36,8 +36,10 @@ max_rejected_windows: 3
 max_path_length: 10000
 # Loop closure: revisits re-measured by the engine, path/TF/map corrected (map_correction)
 loop_closure: true
+# Re-levelling: the map's up re-estimated from its horizontal surfaces (map_correction kind level)
+relevel: true
 # Streaming (GPU: window_size 16, window_overlap 4)
-window_size: 8
+window_size: 8              # frames, or auto: from the device's free memory (README "Window size: auto")
 window_overlap: 2
 keyframe_min_disparity_px: 30.0
 keyframe_max_interval: 10

@@ -4,14 +4,15 @@
 // that runs the windows (Pipeline::process), and WindowPublisher turns results into messages.
 // Subscriptions are eager, unlike depth_image_proc's lazy connectCb: a mapper must keep mapping
 // while nobody watches its outputs (octomap_server does the same).
-// ~loop_closure: after each window went out, the worker hands it to carve::loop::LoopCloser
-// (which runs its loop windows through the same engine, on the worker thread). An accepted loop
-// is published as MapCorrection (kind "loop", every keyframe of the segment re-posed) with the
-// path republished corrected, and later windows are published through the latest correction
-// (WindowPublisher's header says what a TF consumer sees). Loops closed within one window each
-// get their message (their own statistics), all with the poses after the last of them. A failure
-// in the loop closer costs that window its loop closure only: it is counted and reported, the
-// outputs went out already.
+// The map frame: the core's carve::loop::MapBuilder (the same one `carve offline` uses) says
+// where every pose goes. After each window went out, the worker hands it to the MapBuilder:
+// ~loop_closure runs loop windows through the same engine (on the worker thread), ~relevel
+// re-estimates the map's up. Each accepted loop and each re-level is published as MapCorrection
+// (kind "loop" / "level", every keyframe it moved) with the path republished corrected, and later
+// windows are published in the corrected map frame (WindowPublisher's header says what a TF
+// consumer sees). Loops closed within one window each get their message (their own statistics),
+// all with the poses after the last of them. A failure there costs that window its corrections
+// only: it is counted and reported, the outputs went out already.
 
 #include <algorithm>
 #include <atomic>
@@ -36,11 +37,9 @@
 #include "carve_ros/MapCorrection.h"
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/common/worker_queue.h"
+#include "carve_ros/core/loop/map_builder.h"
 #include "carve_ros/core/stream/engine_factory.h"
 #include "carve_ros/core/stream/pipeline.h"
-#ifdef CARVE_HAVE_LOOP_CLOSURE
-#include "carve_ros/core/loop/loop_closer.h"
-#endif
 #include "carve_ros/ros/carve_params.h"
 #include "carve_ros/ros/health_monitor.h"
 #include "carve_ros/ros/imu_input.h"
@@ -53,7 +52,6 @@ namespace {
 constexpr double kResetWaitS = 5.0;  // ~reset answers once the worker has reset, or after this
 constexpr std::size_t kFramesHeldDuringReset = 16;
 
-#ifdef CARVE_HAVE_LOOP_CLOSURE
 ros::Time stampOf(std::int64_t stamp_ns) {
   ros::Time stamp;
   stamp.fromNSec(static_cast<std::uint64_t>(std::max<std::int64_t>(0, stamp_ns)));
@@ -77,7 +75,16 @@ carve_ros::MapCorrection loopMessage(const carve::loop::LoopEvent& event, std::u
   msg.graph_edges = static_cast<std::uint32_t>(std::max(0, event.graph_edges));
   return msg;
 }
-#endif
+
+// A re-level's MapCorrection without its poses.
+carve_ros::MapCorrection levelMessage(const carve::loop::MapCorrectionEvent& event, int segment) {
+  carve_ros::MapCorrection msg;
+  msg.kind = "level";
+  msg.segment = static_cast<std::uint32_t>(std::max(0, segment));
+  msg.correction_deg = event.level_deg;
+  msg.optimisation_ms = event.level_ms;
+  return msg;
+}
 }  // namespace
 
 class CarveNodelet : public nodelet::Nodelet {
@@ -99,8 +106,9 @@ class CarveNodelet : public nodelet::Nodelet {
   // Clears what waits, abandons the window in flight and queues the reset itself.
   std::shared_future<void> requestReset(const std::string& reason);
   void publishResults(const std::vector<carve::stream::WindowResult>& results, std::uint64_t epoch);
-  // Feeds a published window to the loop closer and publishes what it corrected.
-  void closeLoops(const carve::stream::WindowResult& result);
+  // Feeds a published window to the MapBuilder (loops, re-levelling) and publishes what it
+  // corrected.
+  void correctMap(const carve::stream::WindowResult& result);
   void reportError(const std::string& what);
   bool resetService(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& response);
   bool pauseService(std_srvs::Trigger::Request&, std_srvs::Trigger::Response& response);
@@ -114,11 +122,9 @@ class CarveNodelet : public nodelet::Nodelet {
   ros::WallTimer diagnostics_timer_;  // wall time: a paused bag clock must not stop it
   std::unique_ptr<carve::stream::WindowEngine> engine_;
   std::unique_ptr<carve::stream::Pipeline> pipeline_;
-#ifdef CARVE_HAVE_LOOP_CLOSURE
-  std::unique_ptr<carve::loop::LoopCloser> loop_;  // worker thread; made at the first window
-  int loop_segment_ = -1;                          // the segment the counts below belong to
+  std::unique_ptr<carve::loop::MapBuilder> map_;  // worker thread
+  int loop_segment_ = -1;                         // the segment the counts below belong to
   std::uint32_t segment_loops_accepted_ = 0, segment_loops_rejected_ = 0;
-#endif
   std::unique_ptr<WindowPublisher> publisher_;
   std::shared_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
@@ -156,6 +162,14 @@ void CarveNodelet::onInit() {
     try {
       engine_ = carve::stream::makeWindowEngine(config_.engine);
       pipeline_ = std::make_unique<carve::stream::Pipeline>(config_.pipeline, *engine_);
+      carve::loop::MapBuilderConfig map_config;
+      map_config.alignment = resolvedMapAlignment(config_);
+      map_config.loop_closure = config_.loop_closure;
+      map_config.relevel = config_.relevel;
+      // The revisit check wants the calibration when the outputs use it.
+      map_config.use_calibration =
+          config_.pipeline.intrinsics.mode != carve::stream::IntrinsicsMode::kEstimated;
+      map_ = std::make_unique<carve::loop::MapBuilder>(map_config, *engine_);
     } catch (const std::exception& e) {
       error = e.what();
     }
@@ -183,7 +197,7 @@ void CarveNodelet::onInit() {
     return;
   }
 
-  publisher_ = std::make_unique<WindowPublisher>(nh, config_, getName());
+  publisher_ = std::make_unique<WindowPublisher>(nh, config_, *map_, getName());
   const InputNeeds needs = InputNeeds::from(config_);
   if (needs.pose || !config_.odom_frame.empty() || config_.use_imu) {
     tf_buffer_ = std::make_shared<tf2_ros::Buffer>(ros::Duration(30.0));
@@ -211,13 +225,7 @@ void CarveNodelet::onInit() {
       },
       getName());
   health_->setInputTopic(inputs_->imageTopic());
-#ifdef CARVE_HAVE_LOOP_CLOSURE
   health_->setLoopClosure(config_.loop_closure ? "on" : "off");
-#else
-  health_->setLoopClosure(config_.loop_closure ? "unavailable (built without Ceres)" : "off");
-  if (config_.loop_closure)
-    NODELET_WARN("~loop_closure: this build has no loop module (Ceres not found): loops stay open");
-#endif
   NODELET_INFO(
       "CarveNodelet: engine %s, windows of %d (%d shared), intrinsics %s%s, listening on "
       "%s%s%s",
@@ -295,11 +303,9 @@ void CarveNodelet::handle(Job& job) {
     engine_->clearCancel();
     pipeline_->reset();
     publisher_->reset();
-#ifdef CARVE_HAVE_LOOP_CLOSURE
-    if (loop_) loop_->reset();
+    map_->reset();
     loop_segment_ = -1;
     segment_loops_accepted_ = segment_loops_rejected_ = 0;
-#endif
     health_->noteReset(job.reason);
     flushed_ = true;
     std::vector<carve::Frame> held;
@@ -349,67 +355,69 @@ void CarveNodelet::publishResults(const std::vector<carve::stream::WindowResult>
     }
     const double publish_ms = publisher_->publish(result, pipeline_->scale());
     health_->noteWindow(result, publish_ms, pipeline_->stats());
-    closeLoops(result);
+    correctMap(result);
   }
 }
 
-void CarveNodelet::closeLoops(const carve::stream::WindowResult& result) {
-#ifdef CARVE_HAVE_LOOP_CLOSURE
-  if (!config_.loop_closure || result.rejected || result.frames.empty()) return;
+void CarveNodelet::correctMap(const carve::stream::WindowResult& result) {
+  if (result.rejected || result.frames.empty()) return;
   try {
-    if (!loop_) {
-      // The essential-matrix check of revisits wants the calibration when the outputs use it.
-      std::optional<carve::geometry::PinholeCamera> camera;
-      if (config_.pipeline.intrinsics.mode != carve::stream::IntrinsicsMode::kEstimated)
-        camera = result.frames.front().source.calibration;
-      const carve::loop::LoopClosureConfig loop_config;
-      loop_ = std::make_unique<carve::loop::LoopCloser>(loop_config, *engine_, camera);
-    }
-    const std::uint64_t skipped = loop_->stats().out_of_order;
-    const std::vector<carve::loop::LoopEvent> events = loop_->addWindow(result);
+    const carve::loop::MapBuilder::Update update = map_->addWindow(result);
     // Frames released late (they waited for TF) may follow newer keyframes: the loop closer
     // leaves them out of its graph.
-    if (loop_->stats().out_of_order > skipped)
-      health_->noteLoopSkipped(loop_->stats().out_of_order - skipped);
-    for (const carve::loop::LoopEvent& event : events) {
+    if (update.keyframes_skipped > 0) health_->noteLoopSkipped(update.keyframes_skipped);
+    // Each accepted loop's message counts the segment's loops up to and including it.
+    std::vector<std::pair<std::uint32_t, std::uint32_t>> counts;
+    for (const carve::loop::LoopEvent& event : update.loops) {
       if (event.segment != loop_segment_) {
         loop_segment_ = event.segment;
         segment_loops_accepted_ = segment_loops_rejected_ = 0;
       }
       health_->noteLoop(event.accepted, event.correction_m, event.correction_deg, event.optimise_ms,
                         event.reason);
-      if (!event.accepted) {
+      if (event.accepted) {
+        ++segment_loops_accepted_;
+        counts.emplace_back(segment_loops_accepted_, segment_loops_rejected_);
+      } else {
         ++segment_loops_rejected_;
         NODELET_DEBUG("loop %ld -> %ld rejected: %s", static_cast<long>(event.keyframe_b),
                       static_cast<long>(event.keyframe_a), event.reason.c_str());
-        continue;
       }
-      ++segment_loops_accepted_;
-      carve_ros::MapCorrection msg =
-          loopMessage(event, segment_loops_accepted_, segment_loops_rejected_);
-      std::vector<std::pair<std::int64_t, Eigen::Isometry3d>> poses;
-      for (const auto& [id, T_W_C] : loop_->correctedPoses())
-        poses.emplace_back(loop_->stampOf(id), T_W_C);
-      const std::size_t replaced = publisher_->publishCorrection(std::move(msg), poses);
-      NODELET_INFO(
-          "loop closed: keyframe %ld joined to %ld (drift %.3f / %.2f deg), %zu keyframes "
-          "re-posed (up to %.3f / %.2f deg), %zu path poses, loop window %.0f ms, solve %.1f ms, "
-          "graph %d nodes",
-          static_cast<long>(event.keyframe_b), static_cast<long>(event.keyframe_a), event.drift_m,
-          event.drift_deg, poses.size(), event.correction_m, event.correction_deg, replaced,
-          event.measure_ms, event.optimise_ms, event.graph_nodes);
     }
-    publisher_->setCorrection(loop_->latestCorrection());
+    std::size_t loop_index = 0;
+    for (const carve::loop::MapCorrectionEvent& c : update.corrections) {
+      const bool loop = c.kind == carve::loop::MapCorrectionEvent::Kind::kLoop;
+      const auto [accepted, rejected] =
+          loop && loop_index < counts.size()
+              ? counts[loop_index++]
+              : std::make_pair(segment_loops_accepted_, segment_loops_rejected_);
+      carve_ros::MapCorrection msg =
+          loop ? loopMessage(c.loop, accepted, rejected) : levelMessage(c, result.segment);
+      const std::size_t replaced = publisher_->publishCorrection(std::move(msg), c.keyframes);
+      if (loop) {
+        const carve::loop::LoopEvent& e = c.loop;
+        NODELET_INFO(
+            "loop closed: keyframe %ld joined to %ld (drift %.3f / %.2f deg), %zu keyframes "
+            "re-posed (up to %.3f / %.2f deg), %zu path poses, loop window %.0f ms, solve %.1f "
+            "ms, graph %d nodes",
+            static_cast<long>(e.keyframe_b), static_cast<long>(e.keyframe_a), e.drift_m,
+            e.drift_deg, c.keyframes.size(), e.correction_m, e.correction_deg, replaced,
+            e.measure_ms, e.optimise_ms, e.graph_nodes);
+      } else {
+        health_->noteLevel(c.level_deg);
+        NODELET_INFO(
+            "map re-levelled by %.2f deg (horizontal surfaces of %d of %d keyframes agree): %zu "
+            "keyframes re-posed, %zu path poses",
+            c.level_deg, c.supporting_keyframes, c.level_keyframes, c.keyframes.size(), replaced);
+      }
+    }
   } catch (const carve::Cancelled&) {
     throw;  // a reset or shutdown: handled where the window was run
   } catch (const std::exception& e) {
-    health_->noteLoopError(std::string("loop closure: ") + e.what());
-    NODELET_ERROR_THROTTLE(5.0, "loop closure: %s (this window stays unclosed; carrying on)",
+    health_->noteLoopError(std::string("map correction: ") + e.what());
+    NODELET_ERROR_THROTTLE(5.0, "map correction: %s (this window stays uncorrected; carrying on)",
                            e.what());
   }
-#else
-  (void)result;
-#endif
 }
 
 void CarveNodelet::reportError(const std::string& what) {

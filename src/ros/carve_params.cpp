@@ -3,6 +3,10 @@
 #include <algorithm>
 #include <cmath>
 
+#include <ros/console.h>
+
+#include "carve_ros/core/stream/window_size_planner.h"
+
 namespace carve_ros {
 
 using C = CarveNodeletConfig;
@@ -24,6 +28,70 @@ const std::vector<std::pair<std::string, DepthTransportKind>>& depthTransportNam
   static const std::vector<std::pair<std::string, DepthTransportKind>> names = {
       {"raw", DepthTransportKind::kRaw}, {"compressedDepth", DepthTransportKind::kCompressedDepth}};
   return names;
+}
+
+namespace {
+
+// ~window_size: an integer, or auto (chosen from the free memory at load time).
+ParamEntry<C> windowSizeParam() {
+  ParamEntry<C> entry;
+  entry.name = "window_size";
+  entry.doc =
+      "frames per network window (GPU 16, CPU 8), or auto: the largest window (window_overlap + "
+      "2 to 32) whose predicted peak fits in the device's free memory (README: Window size: auto)";
+  entry.show = [](const C& c) {
+    return c.window_size_auto ? std::string("auto") : showValue(c.pipeline.windows.window_size);
+  };
+  entry.load = [](const ros::NodeHandle& nh, C& c) {
+    XmlRpc::XmlRpcValue raw;
+    if (!nh.getParam("window_size", raw)) return std::string();
+    return readWindowSize(raw, c);
+  };
+  return entry;
+}
+
+}  // namespace
+
+std::string readWindowSize(XmlRpc::XmlRpcValue& raw, CarveNodeletConfig& config) {
+  if (raw.getType() == XmlRpc::XmlRpcValue::TypeString && static_cast<std::string>(raw) == "auto") {
+    config.window_size_auto = true;
+    return "";
+  }
+  if (raw.getType() == XmlRpc::XmlRpcValue::TypeInt) {
+    config.window_size_auto = false;
+    config.pipeline.windows.window_size = static_cast<int>(raw);
+    return "";
+  }
+  return "~window_size is " + describeParamValue(raw) + "; expected an integer or auto";
+}
+
+std::string resolveAutoWindowSize(CarveNodeletConfig& config, std::optional<double> free_bytes,
+                                  std::string* reason) {
+  if (!config.window_size_auto || !config.engine.validate().empty()) return "";
+  auto& windows = config.pipeline.windows;
+  if (config.engine.engineKind() == carve::stream::EngineKind::kGroundTruth) {
+    if (reason) {
+      *reason = "window_size auto = " + std::to_string(windows.window_size) +
+                ": the groundtruth engine runs no network (the default is kept)";
+    }
+    return "";
+  }
+  try {
+    const bool original =
+        config.pipeline.output.resolution == carve::stream::DepthResolution::kOriginal;
+    const carve::stream::EngineMemorySpec spec =
+        carve::stream::engineMemorySpec(config.engine, original);
+    carve::stream::WindowSizePlannerConfig planner;
+    planner.overlap = windows.overlap;
+    const carve::stream::WindowSizePlan plan =
+        free_bytes ? carve::stream::planWindowSize(spec, *free_bytes, planner)
+                   : carve::stream::planWindowSizeForDevice(spec, planner);
+    windows.window_size = plan.window_size;
+    if (reason) *reason = plan.reason;
+  } catch (const std::exception& e) {
+    return "~" + std::string(e.what());
+  }
+  return "";
 }
 
 const std::vector<ParamEntry<C>>& carveNodeletParams() {
@@ -139,9 +207,11 @@ const std::vector<ParamEntry<C>>& carveNodeletParams() {
           "loop_closure", [](C & c) -> auto& { return c.loop_closure; },
           "close loops on revisits: the path is republished corrected, MapCorrection on "
           "map_correction re-poses the OctoMap, later poses and TF follow the correction"),
-      param<int, C>(
-          "window_size", [](C & c) -> auto& { return c.pipeline.windows.window_size; },
-          "frames per network window (GPU 16, CPU 8)"),
+      param<bool, C>(
+          "relevel", [](C & c) -> auto& { return c.relevel; },
+          "re-estimate the map's up from its horizontal surfaces as it grows and re-level once it "
+          "moved past 3 deg (map_alignment gravity, not with use_imu): MapCorrection kind level"),
+      windowSizeParam(),
       param<int, C>(
           "window_overlap", [](C & c) -> auto& { return c.pipeline.windows.overlap; },
           "frames shared with the previous window (GPU 4, CPU 2)"),
@@ -190,6 +260,15 @@ CarveNodeletConfig loadCarveNodeletConfig(const ros::NodeHandle& pnh, std::strin
   // The core keeps no more of the trajectory than the published path shows.
   config.pipeline.max_trajectory_length =
       static_cast<std::size_t>(std::max(1, config.max_path_length));
+  // The network's point head (a second DPT head) feeds the depth/point consistency check only.
+  config.engine.point_head = config.pipeline.output.use_consistency;
+  // window_size auto, once, with the engine the parameters describe (before it is loaded).
+  if ((!error || error->empty()) && config.window_size_auto) {
+    std::string reason;
+    const std::string problem = resolveAutoWindowSize(config, std::nullopt, &reason);
+    if (problem.empty() && !reason.empty()) ROS_INFO("%s", reason.c_str());
+    if (!problem.empty() && error) *error = problem;
+  }
   return config;
 }
 

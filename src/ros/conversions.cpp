@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <vector>
 
 #include <sensor_msgs/image_encodings.h>
 #include <boost/make_shared.hpp>
@@ -13,6 +14,7 @@
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/common/image_layout.h"
 #include "carve_ros/core/common/image_rows.h"
+#include "carve_ros/core/geometry/unprojection.h"
 
 namespace carve_ros {
 namespace enc = sensor_msgs::image_encodings;
@@ -77,7 +79,9 @@ cv::Mat toDepthMetres(const sensor_msgs::Image& image) {
 
 namespace {
 
-// A dense copy of a CV_32FC1 or CV_8UC3 image into a message of the given encoding.
+// A dense copy of a CV_32FC1 or CV_8UC3 image into a message of the given encoding, built in
+// place: the pixels are copied once, straight into the message (no zero fill first), exactly the
+// message cv_bridge::CvImage::toImageMsg makes.
 sensor_msgs::ImagePtr toImageMessage(const cv::Mat& image, const std::string& encoding,
                                      const std_msgs::Header& header) {
   auto msg = boost::make_shared<sensor_msgs::Image>();
@@ -88,12 +92,29 @@ sensor_msgs::ImagePtr toImageMessage(const cv::Mat& image, const std::string& en
   msg->is_bigendian = __BYTE_ORDER__ == __ORDER_BIG_ENDIAN__;
   const std::size_t row_bytes = static_cast<std::size_t>(image.cols) * image.elemSize();
   msg->step = static_cast<std::uint32_t>(row_bytes);
-  msg->data.resize(row_bytes * image.rows);
+  const std::size_t total = row_bytes * static_cast<std::size_t>(image.rows);
+  if (image.isContinuous()) {
+    msg->data.assign(image.data, image.data + total);
+    return msg;
+  }
+  msg->data.reserve(total);
   for (int v = 0; v < image.rows; ++v) {
-    std::memcpy(&msg->data[v * row_bytes], image.ptr(v), row_bytes);
+    const std::uint8_t* row = image.ptr(v);
+    msg->data.insert(msg->data.end(), row, row + row_bytes);
   }
   return msg;
 }
+
+// One point of toOrganisedCloud's layout: x y z at 0 4 8, rgb at 16, confidence at 20, the rest
+// zero.
+struct CloudPoint {
+  float xyz[3];
+  std::uint32_t pad0;
+  std::uint32_t rgb;
+  float confidence;
+  std::uint32_t pad1[2];
+};
+static_assert(sizeof(CloudPoint) == 32, "toOrganisedCloud's point_step");
 
 }  // namespace
 
@@ -181,34 +202,49 @@ sensor_msgs::PointCloud2Ptr toOrganisedCloud(const cv::Mat& depth_m, const cv::M
                        " > 2^32-1)");
   }
   cloud->row_step = static_cast<std::uint32_t>(row_step);
-  cloud->data.assign(static_cast<std::size_t>(cloud->row_step) * cloud->height, 0);
+  const int width = depth_m.cols;
 
-  const float nan = std::numeric_limits<float>::quiet_NaN();
-  const double sx = rgb.empty() ? 0.0 : static_cast<double>(rgb.cols) / depth_m.cols;
+  // Per-column and per-row tables: the rays (the one pinhole routine, geometry::PixelRays) and
+  // the colour pixel each depth pixel samples.
+  const carve::geometry::PixelRays rays(camera, width, depth_m.rows);
+  const double sx = rgb.empty() ? 0.0 : static_cast<double>(rgb.cols) / width;
   const double sy = rgb.empty() ? 0.0 : static_cast<double>(rgb.rows) / depth_m.rows;
+  std::vector<int> rgb_col(rgb.empty() ? 0 : width);
+  for (int u = 0; u < static_cast<int>(rgb_col.size()); ++u) {
+    rgb_col[u] = std::min(rgb.cols - 1, static_cast<int>(u * sx));
+  }
+
+  // Each row is built in a cache-resident buffer and appended: the message's data is written
+  // once, with no zero fill (std::vector<uint8_t> cannot grow uninitialised).
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::vector<CloudPoint> row(static_cast<std::size_t>(width), CloudPoint{});
+  const auto* row_bytes = reinterpret_cast<const std::uint8_t*>(row.data());
+  cloud->data.reserve(static_cast<std::size_t>(cloud->row_step) * cloud->height);
   for (int v = 0; v < depth_m.rows; ++v) {
-    std::uint8_t* row = &cloud->data[static_cast<std::size_t>(v) * cloud->row_step];
-    for (int u = 0; u < depth_m.cols; ++u) {
-      std::uint8_t* point = row + static_cast<std::size_t>(u) * cloud->point_step;
-      const float z = depth_m.at<float>(v, u);
-      float xyz[3] = {nan, nan, nan};
-      if (std::isfinite(z) && z > 0.0f) {
-        xyz[0] = static_cast<float>((u - camera.cx) / camera.fx * z);
-        xyz[1] = static_cast<float>((v - camera.cy) / camera.fy * z);
-        xyz[2] = z;
-      }
-      std::memcpy(point, xyz, sizeof(xyz));
+    const float* depth_row = depth_m.ptr<float>(v);
+    const float* confidence_row = confidence.empty() ? nullptr : confidence.ptr<float>(v);
+    const cv::Vec3b* colour_row =
+        rgb.empty() ? nullptr
+                    : rgb.ptr<cv::Vec3b>(std::min(rgb.rows - 1, static_cast<int>(v * sy)));
+    const double ray_y = rays.y[v];
+    for (int u = 0; u < width; ++u) {
+      CloudPoint& point = row[u];
+      const float z = depth_row[u];
+      // Computed for every pixel and then selected (no branch on the holes).
+      const bool valid = carve::geometry::validDepth(z);
+      point.xyz[0] = valid ? static_cast<float>(rays.x[u] * z) : nan;
+      point.xyz[1] = valid ? static_cast<float>(ray_y * z) : nan;
+      point.xyz[2] = valid ? z : nan;
       std::uint32_t packed = 0xffffffffu;  // white when there is no colour
-      if (!rgb.empty()) {
-        const cv::Vec3b& c = rgb.at<cv::Vec3b>(std::min(rgb.rows - 1, static_cast<int>(v * sy)),
-                                               std::min(rgb.cols - 1, static_cast<int>(u * sx)));
+      if (colour_row != nullptr) {
+        const cv::Vec3b& c = colour_row[rgb_col[u]];
         packed = (0xffu << 24) | (static_cast<std::uint32_t>(c[0]) << 16) |
                  (static_cast<std::uint32_t>(c[1]) << 8) | c[2];
       }
-      std::memcpy(point + 16, &packed, sizeof(packed));
-      const float conf = confidence.empty() ? 1.0f : confidence.at<float>(v, u);
-      std::memcpy(point + 20, &conf, sizeof(conf));
+      point.rgb = packed;
+      point.confidence = confidence_row != nullptr ? confidence_row[u] : 1.0f;
     }
+    cloud->data.insert(cloud->data.end(), row_bytes, row_bytes + cloud->row_step);
   }
   return cloud;
 }

@@ -136,6 +136,12 @@ void HealthMonitor::noteLoopError(const std::string& what) {
   last_error_ = what;
 }
 
+void HealthMonitor::noteLevel(double angle_deg) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++levels_;
+  last_level_deg_ = angle_deg;
+}
+
 void HealthMonitor::report(diagnostic_updater::DiagnosticStatusWrapper& status) {
   std::lock_guard<std::mutex> lock(mutex_);
   const ros::WallTime now = ros::WallTime::now();
@@ -180,6 +186,8 @@ void HealthMonitor::report(diagnostic_updater::DiagnosticStatusWrapper& status) 
     status.add("last loop correction (deg)", last_loop_deg_);
     status.add("last loop optimisation (ms)", last_loop_optimise_ms_);
   }
+  status.add("map re-levels", levels_);
+  if (levels_ > 0) status.add("last re-level (deg)", last_level_deg_);
   if (!last_loop_reject_.empty()) status.add("last loop rejected", last_loop_reject_);
   if (!last_loop_error_.empty()) status.add("last loop closure error", last_loop_error_);
   status.add("intrinsics", calibrated_outputs_ ? "calibrated (camera_info)" : "estimated");

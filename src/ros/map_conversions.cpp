@@ -185,6 +185,52 @@ carve::PointCloudLayout checkCloudMessage(const sensor_msgs::PointCloud2& cloud)
   return carve::checkPointCloudLayout(fields);
 }
 
+namespace {
+
+// The kept points of a checked cloud, read through row pointers. Every visited point is written
+// at the next free slot of the vectors, sized for all of them, and kept (the slot advanced) when
+// finite: no allocation and no branch per point. The vectors are then cut to the kept points.
+// kSwap reads the other byte order.
+template <bool kSwap>
+void decodeCloud(const std::uint8_t* data, const carve::PointCloudLayout& layout,
+                 std::size_t col_stride, std::size_t row_stride, std::size_t visited,
+                 carve::mapping::PointCloud& out) {
+  const bool has_rgb = layout.rgb.has_value();
+  const bool has_confidence = layout.confidence.has_value();
+  const std::size_t rgb = layout.rgb.value_or(0);
+  const std::size_t confidence = layout.confidence.value_or(0);
+  out.points.resize(visited);
+  if (has_rgb) out.colors.resize(visited);
+  if (has_confidence) out.confidence.resize(visited);
+  Eigen::Vector3f* points = out.points.data();
+  carve::mapping::Rgb* colors = out.colors.data();
+  float* confidences = out.confidence.data();
+  std::size_t kept = 0;
+  for (std::size_t v = 0; v < layout.height; v += row_stride) {
+    const std::uint8_t* row = data + layout.pointOffset(0, v);
+    for (std::size_t u = 0; u < layout.width; u += col_stride) {
+      const std::uint8_t* p = row + u * layout.point_step;
+      const float x = readValue<float>(p + layout.x, kSwap);
+      const float y = readValue<float>(p + layout.y, kSwap);
+      const float z = readValue<float>(p + layout.z, kSwap);
+      points[kept] = Eigen::Vector3f(x, y, z);
+      if (has_rgb) {
+        const auto packed = readValue<std::uint32_t>(p + rgb, kSwap);
+        colors[kept] = {static_cast<std::uint8_t>((packed >> 16) & 0xff),
+                        static_cast<std::uint8_t>((packed >> 8) & 0xff),
+                        static_cast<std::uint8_t>(packed & 0xff)};
+      }
+      if (has_confidence) confidences[kept] = readValue<float>(p + confidence, kSwap);
+      kept += static_cast<std::size_t>(std::isfinite(x) & std::isfinite(y) & std::isfinite(z));
+    }
+  }
+  out.points.resize(kept);
+  if (has_rgb) out.colors.resize(kept);
+  if (has_confidence) out.confidence.resize(kept);
+}
+
+}  // namespace
+
 carve::mapping::PointCloud fromOrganisedCloud(const sensor_msgs::PointCloud2& cloud, int stride) {
   if (stride < 1)
     throw carve::Error("fromOrganisedCloud: stride must be >= 1, got " + std::to_string(stride));
@@ -195,29 +241,12 @@ carve::mapping::PointCloud fromOrganisedCloud(const sensor_msgs::PointCloud2& cl
   if (layout.width == 0 || layout.height == 0) return out;
   const std::size_t col_stride = static_cast<std::size_t>(stride);
   const std::size_t row_stride = layout.height > 1 ? col_stride : 1;
-  const std::size_t kept = ((layout.width + col_stride - 1) / col_stride) *
-                           ((layout.height + row_stride - 1) / row_stride);
-  out.points.reserve(kept);
-  if (layout.rgb) out.colors.reserve(kept);
-  if (layout.confidence) out.confidence.reserve(kept);
-  const bool swap = layout.swap_bytes;
-  for (std::size_t v = 0; v < layout.height; v += row_stride) {
-    for (std::size_t u = 0; u < layout.width; u += col_stride) {
-      const std::uint8_t* p = cloud.data.data() + layout.pointOffset(u, v);
-      const float x = readValue<float>(p + layout.x, swap);
-      const float y = readValue<float>(p + layout.y, swap);
-      const float z = readValue<float>(p + layout.z, swap);
-      if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z)) continue;
-      out.points.emplace_back(x, y, z);
-      if (layout.rgb) {
-        const auto packed = readValue<std::uint32_t>(p + *layout.rgb, swap);
-        out.colors.push_back({static_cast<std::uint8_t>((packed >> 16) & 0xff),
-                              static_cast<std::uint8_t>((packed >> 8) & 0xff),
-                              static_cast<std::uint8_t>(packed & 0xff)});
-      }
-      if (layout.confidence)
-        out.confidence.push_back(readValue<float>(p + *layout.confidence, swap));
-    }
+  const std::size_t visited = ((layout.width + col_stride - 1) / col_stride) *
+                              ((layout.height + row_stride - 1) / row_stride);
+  if (layout.swap_bytes) {
+    decodeCloud<true>(cloud.data.data(), layout, col_stride, row_stride, visited, out);
+  } else {
+    decodeCloud<false>(cloud.data.data(), layout, col_stride, row_stride, visited, out);
   }
   return out;
 }

@@ -17,8 +17,8 @@
 namespace carve_ros {
 
 WindowPublisher::WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& config,
-                                 std::string log_name)
-    : config_(config), log_name_(std::move(log_name)), anchor_(resolvedMapAlignment(config)) {
+                                 carve::loop::MapBuilder& map, std::string log_name)
+    : config_(config), log_name_(std::move(log_name)), map_(map) {
   depth_pub_ = nh.advertise<sensor_msgs::Image>(topics::kDepth, 4);
   confidence_pub_ = nh.advertise<sensor_msgs::Image>(topics::kDepthConfidence, 4);
   info_pub_ = nh.advertise<sensor_msgs::CameraInfo>(topics::kDepthCameraInfo, 4);
@@ -37,25 +37,22 @@ void WindowPublisher::reset() {
   // The latched path goes empty at once: rviz and late subscribers see the reset.
   path_.header.stamp = ros::Time::now();
   path_pub_.publish(boost::make_shared<nav_msgs::Path>(path_));
-  anchor_.reset();
   last_tf_stamp_ = ros::Time();
-  correction_ = carve::geometry::Sim3::identity();
 }
 
 std::size_t WindowPublisher::publishCorrection(
-    carve_ros::MapCorrection correction,
-    const std::vector<std::pair<std::int64_t, Eigen::Isometry3d>>& T_W_C_by_stamp) {
-  const Eigen::Isometry3d T_map_chain = anchor_.T_map_chain();
+    carve_ros::MapCorrection correction, const std::vector<carve::loop::MapKeyframe>& keyframes) {
   correction.header.stamp = ros::Time::now();
   correction.header.frame_id = config_.map_frame;
   correction.keyframe_stamps.clear();
   correction.poses.clear();
   std::map<std::int64_t, geometry_msgs::Pose> by_stamp;
-  for (const auto& [stamp_ns, T_W_C] : T_W_C_by_stamp) {
+  for (const carve::loop::MapKeyframe& keyframe : keyframes) {
+    const std::int64_t stamp_ns = keyframe.stamp_ns;
     if (stamp_ns < 0 || by_stamp.count(stamp_ns)) continue;  // each stamp once
     ros::Time stamp;
     stamp.fromNSec(static_cast<std::uint64_t>(stamp_ns));
-    const geometry_msgs::Pose pose = toPose(T_map_chain * T_W_C);
+    const geometry_msgs::Pose pose = toPose(keyframe.T_map_C);
     by_stamp[stamp_ns] = pose;
     correction.keyframe_stamps.push_back(stamp);
     correction.poses.push_back(pose);
@@ -92,10 +89,10 @@ std::optional<Eigen::Vector3d> WindowPublisher::imuUp(const carve::stream::Windo
 
 std::string WindowPublisher::anchorMap(const carve::stream::WindowResult& window,
                                        const std::string& camera_frame) {
-  const bool was_anchored = anchor_.anchored();
-  if (was_anchored && !window.first_in_chain) return "";
+  const carve::stream::MapAnchor& anchor = map_.mapAnchor();
+  if (anchor.anchored() && !window.first_in_chain) return "";
   std::optional<Eigen::Isometry3d> T_odom_camera;
-  if (anchor_.mode() == carve::stream::MapAlignment::kOdom && tf_buffer_) {
+  if (anchor.mode() == carve::stream::MapAlignment::kOdom && tf_buffer_) {
     ros::Time stamp;
     stamp.fromNSec(static_cast<std::uint64_t>(window.frames.front().stamp_ns));
     try {
@@ -111,19 +108,19 @@ std::string WindowPublisher::anchorMap(const carve::stream::WindowResult& window
     }
   }
   // kOdom without odometry at the first frame falls back to gravity.
-  const bool levelled = anchor_.mode() == carve::stream::MapAlignment::kGravity ||
-                        (anchor_.mode() == carve::stream::MapAlignment::kOdom && !T_odom_camera);
-  anchor_.observe(window, T_odom_camera,
-                  levelled ? imuUp(window, camera_frame) : std::optional<Eigen::Vector3d>());
-  if (!anchor_.anchored()) return "";
+  const bool levelled = anchor.mode() == carve::stream::MapAlignment::kGravity ||
+                        (anchor.mode() == carve::stream::MapAlignment::kOdom && !T_odom_camera);
+  map_.anchor(window, T_odom_camera,
+              levelled ? imuUp(window, camera_frame) : std::optional<Eigen::Vector3d>());
+  if (!anchor.anchored()) return "";
   const std::string source =
-      levelled ? anchor_.upSource() : carve::stream::mapAlignmentName(anchor_.mode());
-  const Eigen::Vector3d up = anchor_.T_map_chain().linear().transpose().col(2);
+      levelled ? anchor.upSource() : carve::stream::mapAlignmentName(anchor.mode());
+  const Eigen::Vector3d up = anchor.T_map_chain().linear().transpose().col(2);
   ROS_INFO_NAMED(log_name_,
                  "map frame '%s' fixed (%s, up from %s): up in the pipeline's frame = (%.3f, "
                  "%.3f, %.3f), %d horizontal-surface normals agree",
-                 config_.map_frame.c_str(), carve::stream::mapAlignmentName(anchor_.mode()).c_str(),
-                 source.c_str(), up.x(), up.y(), up.z(), anchor_.supportingNormals());
+                 config_.map_frame.c_str(), carve::stream::mapAlignmentName(anchor.mode()).c_str(),
+                 source.c_str(), up.x(), up.y(), up.z(), anchor.supportingNormals());
   return source;
 }
 
@@ -179,14 +176,16 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
     summary->map_up_source = anchorMap(window, cameraFrame(window.frames.front()));
     summary->intrinsics_calibrated = window.frames.front().calibrated;
   }
-  const Eigen::Isometry3d T_map_chain = anchor_.T_map_chain();
+  std::vector<Eigen::Isometry3d> T_map_C;
+  T_map_C.reserve(window.frames.size());
   std::vector<geometry_msgs::PoseStamped> poses;
   poses.reserve(window.frames.size());
   for (const auto& frame : window.frames) {
     geometry_msgs::PoseStamped pose;
     pose.header.stamp.fromNSec(static_cast<std::uint64_t>(frame.stamp_ns));
     pose.header.frame_id = config_.map_frame;
-    pose.pose = toPose(T_map_chain * correction_.applyToPose(frame.T_W_C));
+    T_map_C.push_back(map_.mapPose(frame));
+    pose.pose = toPose(T_map_C.back());
     summary->frame_stamps.push_back(pose.header.stamp);
     summary->poses.push_back(pose.pose);
     summary->fx.push_back(frame.camera.fx);
@@ -224,8 +223,7 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
           toOrganisedCloud(frame.depth, frame.rgb, frame.confidence, frame.camera, header));
     pose_pub_.publish(boost::make_shared<geometry_msgs::PoseStamped>(poses[i]));
     path_.poses.push_back(poses[i]);
-    publishTransform(T_map_chain * correction_.applyToPose(frame.T_W_C), header.stamp,
-                     header.frame_id);
+    publishTransform(T_map_C[i], header.stamp, header.frame_id);
   }
   if (!window.frames.empty()) {
     const std::size_t max_length = static_cast<std::size_t>(std::max(1, config_.max_path_length));

@@ -9,22 +9,31 @@
 //   carve_bench_engine (--config C | --arch vggt-1b|carve-1b) --frames S --size WxH
 //                      [--dtype fp32|bf16|fp16] [--threads N] [--repeats R] [--warmup K]
 //                      [--device cpu|cuda|cuda:N] [--weights W.safetensors | --perturb [--seed N]]
-//                      [--profile]
+//                      [--point-head on|off|both] [--profile]
+//
+// --point-head both times forwards with and without the point head (RunnerConfig::point_head)
+// in the same run, alternating, so that both see the same machine; --profile then also splits the
+// time of each part (aggregator, camera head, depth head, point head) by ATen op class (GEMM,
+// convolution, softmax, norm, resize, other) from RecordFunction callbacks on the main thread.
 
 #include <sys/resource.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cstdio>
 #include <ctime>
 #include <fstream>
 #include <iostream>
+#include <map>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
+#include <ATen/record_function.h>
 #include <c10/core/InferenceMode.h>
 #include <torch/cuda.h>
 #include <torch/version.h>
@@ -53,6 +62,7 @@ struct Args {
   std::string config_path, arch = "vggt-1b", dtype = "fp32", device = "cpu", weights;
   int frames = 2, width = 518, height = 392, threads = 2, repeats = 3, warmup = 1, seed = 11;
   bool profile = false, perturb = false;
+  std::string point_head = "on";  // on | off | both
 };
 
 void usage() {
@@ -60,7 +70,7 @@ void usage() {
       << "usage: carve_bench_engine (--config C | --arch vggt-1b|carve-1b) --frames S --size WxH\n"
          "         [--dtype fp32|bf16|fp16] [--threads N] [--repeats R] [--warmup K]\n"
          "         [--device cpu|cuda|cuda:N] [--weights W.safetensors | --perturb [--seed N]]\n"
-         "         [--profile]\n";
+         "         [--point-head on|off|both] [--profile]\n";
 }
 
 int toInt(const std::string& flag, const std::string& value) {
@@ -109,6 +119,11 @@ Args parse(int argc, char** argv) {
       a.perturb = true;
     } else if (flag == "--seed") {
       a.seed = toInt(flag, next());
+    } else if (flag == "--point-head") {
+      a.point_head = next();
+      if (a.point_head != "on" && a.point_head != "off" && a.point_head != "both") {
+        throw Error("--point-head: expected on, off or both, got '" + a.point_head + "'");
+      }
     } else if (flag == "--profile") {
       a.profile = true;
     } else if (flag == "--help" || flag == "-h") {
@@ -238,6 +253,77 @@ struct CancelGaps {
   }
 };
 
+// The op-class profile: the main thread's outermost ATen ops, timed by RecordFunction callbacks
+// registered for this thread only (LibTorch's intra-op workers run kernels, not ops). An op's
+// time includes the ops it calls; what lies between ops (module code, views, the callbacks'
+// own cost) is reported as "between ops".
+thread_local int t_op_depth = 0;
+thread_local std::map<std::string, double>* t_op_ms = nullptr;  // by op name
+
+struct OpStart : at::ObserverContext {
+  Clock::time_point start = Clock::now();
+  bool outermost = false;
+};
+
+std::unique_ptr<at::ObserverContext> onOpStart(const at::RecordFunction&) {
+  auto op = std::make_unique<OpStart>();
+  op->outermost = t_op_depth++ == 0;
+  return op;
+}
+
+void onOpEnd(const at::RecordFunction& fn, at::ObserverContext* ctx) {
+  --t_op_depth;
+  const auto* op = static_cast<const OpStart*>(ctx);
+  if (op->outermost && t_op_ms != nullptr) (*t_op_ms)[fn.name()] += msSince(op->start);
+}
+
+constexpr std::array<const char*, 7> kOpClasses = {"GEMM",   "convolution", "softmax",    "norm",
+                                                   "resize", "other ops",   "between ops"};
+
+const char* opClass(const std::string& op) {
+  const auto has = [&op](const char* part) { return op.find(part) != std::string::npos; };
+  if (has("linear") || has("addmm") || has("::mm") || has("bmm") || has("matmul")) return "GEMM";
+  if (has("conv")) return "convolution";
+  if (has("softmax")) return "softmax";
+  if (has("norm")) return "norm";  // layer/group/batch norm and vector norms
+  if (has("upsample") || has("interpolate") || has("grid_sampler")) return "resize";
+  return "other ops";
+}
+
+struct PartProfile {
+  std::string part;
+  double ms = 0.0;
+  std::map<std::string, double> class_ms;  // kOpClasses
+};
+
+// Runs `fn` once with the op callbacks on and splits its wall time by op class.
+template <typename Fn>
+PartProfile profilePart(const std::string& part, const at::Device& device, Fn&& fn) {
+  std::map<std::string, double> by_op;
+  t_op_ms = &by_op;
+  const at::CallbackHandle handle = at::addThreadLocalCallback(
+      at::RecordFunctionCallback(onOpStart, onOpEnd).scopes({at::RecordScope::FUNCTION}));
+  const auto start = Clock::now();
+  fn();
+  synchronize(device);
+  PartProfile profile{part, msSince(start), {}};
+  at::removeCallback(handle);
+  t_op_ms = nullptr;
+  double in_ops = 0.0;
+  for (const char* c : kOpClasses) profile.class_ms[c] = 0.0;
+  for (const auto& [op, ms] : by_op) {
+    profile.class_ms[opClass(op)] += ms;
+    in_ops += ms;
+  }
+  profile.class_ms["between ops"] = std::max(0.0, profile.ms - in_ops);
+  return profile;
+}
+
+double median(std::vector<double> values) {
+  std::sort(values.begin(), values.end());
+  return values.empty() ? 0.0 : values[values.size() / 2];
+}
+
 int run(const Args& args) {
   const ModelConfig config = args.config_path.empty() ? ModelConfig::named(args.arch)
                                                       : ModelConfig::fromFile(args.config_path);
@@ -283,55 +369,82 @@ int run(const Args& args) {
   const at::Tensor images = at::rand({args.frames, 3, args.height, args.width}).to(device);
   synchronize(device);
   resetGpuPeak(device);  // the forwards' peak: weights and input included, loading excluded
-  std::vector<double> times, cpu_times;  // wall and process CPU time (robust to a shared machine)
+  // Wall and process CPU time (robust to a shared machine), with the point head [1] and
+  // without [0]. --point-head both alternates the order within each iteration.
+  std::array<std::vector<double>, 2> times, cpu_times;
+  std::vector<bool> modes;
+  if (args.point_head != "off") modes.push_back(true);
+  if (args.point_head != "on") modes.push_back(false);
   int64_t out_h = 0, out_w = 0;
   for (int i = 0; i < args.warmup + args.repeats; ++i) {
-    const auto start = Clock::now();
-    const std::clock_t cpu_start = std::clock();
-    gaps.reset();
-    const VggtOutput out = model->forward(images);
-    synchronize(device);
-    gaps.note("end");
-    const double ms = msSince(start);
-    const double cpu_ms = 1000.0 * static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
-    out_h = out.depth.size(1);
-    out_w = out.depth.size(2);
-    const bool warm = i < args.warmup;
-    std::fprintf(stderr, "%s %d: %.1f ms wall, %.1f ms CPU\n", warm ? "warmup" : "run",
-                 warm ? i : i - args.warmup, ms, cpu_ms);
-    if (!warm) {
-      times.push_back(ms);
-      cpu_times.push_back(cpu_ms);
+    for (std::size_t m = 0; m < modes.size(); ++m) {
+      const bool point_head = modes[(m + i) % modes.size()];
+      model->setPointHeadEnabled(point_head);
+      const auto start = Clock::now();
+      const std::clock_t cpu_start = std::clock();
+      gaps.reset();
+      const VggtOutput out = model->forward(images);
+      synchronize(device);
+      gaps.note("end");
+      const double ms = msSince(start);
+      const double cpu_ms = 1000.0 * static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
+      out_h = out.depth.size(1);
+      out_w = out.depth.size(2);
+      const bool warm = i < args.warmup;
+      std::fprintf(stderr, "%s %d (point head %s): %.1f ms wall, %.1f ms CPU\n",
+                   warm ? "warmup" : "run", warm ? i : i - args.warmup, point_head ? "on" : "off",
+                   ms, cpu_ms);
+      if (!warm) {
+        times[point_head].push_back(ms);
+        cpu_times[point_head].push_back(cpu_ms);
+      }
     }
   }
   model->setCancelToken(nullptr);
+  model->setPointHeadEnabled(true);
+  std::vector<PartProfile> parts;
   if (args.profile) {
     c10::InferenceMode guard;
-    auto start = Clock::now();
-    AggregatorOutput tokens = model->aggregator->forward(images);
-    for (auto& layer : tokens.layers) layer = layer.to(at::kFloat);
-    synchronize(device);
-    const double agg_ms = msSince(start);
-    start = Clock::now();
-    model->camera_head->forward(tokens.layer(config.aggregator.depth - 1));
-    const double cam_ms = msSince(start);
-    start = Clock::now();
-    model->depth_head->forward(tokens, args.height, args.width, out_h, out_w);
-    synchronize(device);
-    const double depth_ms = msSince(start);
-    start = Clock::now();
-    model->point_head->forward(tokens, args.height, args.width, out_h, out_w);
-    synchronize(device);
-    std::fprintf(stderr,
-                 "profile: aggregator %.1f ms, camera head %.1f ms, depth head %.1f ms, point head "
-                 "%.1f ms\n",
-                 agg_ms, cam_ms, depth_ms, msSince(start));
+    AggregatorOutput tokens;
+    parts.push_back(profilePart("aggregator", device, [&] {
+      tokens = model->aggregator->forward(images);
+      for (auto& layer : tokens.layers) layer = layer.to(at::kFloat);
+    }));
+    parts.push_back(profilePart("camera head", device, [&] {
+      model->camera_head->forward(tokens.layer(config.aggregator.depth - 1));
+    }));
+    parts.push_back(profilePart("depth head", device, [&] {
+      model->depth_head->forward(tokens, args.height, args.width, out_h, out_w);
+    }));
+    parts.push_back(profilePart("point head", device, [&] {
+      model->point_head->forward(tokens, args.height, args.width, out_h, out_w);
+    }));
+    double total = 0.0;
+    std::map<std::string, double> all;
+    for (const PartProfile& p : parts) {
+      total += p.ms;
+      for (const auto& [c, ms] : p.class_ms) all[c] += ms;
+    }
+    parts.push_back({"forward", total, all});
+    std::fprintf(
+        stderr, "profile (one forward with op callbacks; shares, as the machine may be shared):\n");
+    for (const PartProfile& p : parts) {
+      std::string line;
+      char buf[64];
+      for (const char* c : kOpClasses) {
+        std::snprintf(buf, sizeof(buf), "%s%s %.1f%%", line.empty() ? "" : ", ", c,
+                      100.0 * p.class_ms.at(c) / std::max(p.ms, 1e-9));
+        line += buf;
+      }
+      std::fprintf(stderr, "  %-11s %9.1f ms %5.1f%% of the forward: %s\n", p.part.c_str(), p.ms,
+                   100.0 * p.ms / std::max(total, 1e-9), line.c_str());
+    }
   }
-  std::sort(times.begin(), times.end());
-  const double median = times[times.size() / 2];
-  std::sort(cpu_times.begin(), cpu_times.end());
-  const double cpu_median = cpu_times[cpu_times.size() / 2];
+  const bool main_mode = modes.front();  // with the point head unless --point-head off
+  const double median_ms = median(times[main_mode]);
+  const double cpu_median = median(cpu_times[main_mode]);
   const FlopBreakdown flops = countGflop(config, args.frames, args.height, args.width);
+  const double gflop = flops.total() - (main_mode ? 0.0 : flops.point_head);  // what ran
   const double rss = peakRssMb();
   const GpuMemory gpu = gpuPeak(device);
   if (device.is_cuda()) {
@@ -347,10 +460,10 @@ int run(const Args& args) {
                "  cancel: %d check points, longest stretch between two %.1f ms (after %s)\n",
                arch.c_str(), args.frames, args.width, args.height, static_cast<long>(out_w),
                static_cast<long>(out_h), args.dtype.c_str(), at::get_num_threads(),
-               args.device.c_str(), args.repeats, median, cpu_median, args.frames * 1000.0 / median,
-               rss, flops.total(), flops.encoder, flops.fusion, flops.aggregator, flops.camera_head,
-               flops.depth_head, flops.point_head, flops.total() / (median / 1000.0), gaps.checks,
-               gaps.max_ms, gaps.max_after.c_str());
+               args.device.c_str(), args.repeats, median_ms, cpu_median,
+               args.frames * 1000.0 / median_ms, rss, gflop, flops.encoder, flops.fusion,
+               flops.aggregator, flops.camera_head, flops.depth_head, flops.point_head,
+               gflop / (median_ms / 1000.0), gaps.checks, gaps.max_ms, gaps.max_after.c_str());
   nlohmann::json result = {{"arch", arch},
                            {"frames", args.frames},
                            {"width", args.width},
@@ -362,9 +475,10 @@ int run(const Args& args) {
                            {"threads", at::get_num_threads()},
                            {"repeats", args.repeats},
                            {"parameters", params},
-                           {"ms_per_window", median},
+                           {"point_head", main_mode},
+                           {"ms_per_window", median_ms},
                            {"cpu_ms_per_window", cpu_median},
-                           {"frames_per_s", args.frames * 1000.0 / median},
+                           {"frames_per_s", args.frames * 1000.0 / median_ms},
                            {"peak_rss_mb", rss},
                            {"peak_gpu_allocated_mb", orNull(gpu.allocated_mb)},
                            {"peak_gpu_reserved_mb", orNull(gpu.reserved_mb)},
@@ -372,10 +486,25 @@ int run(const Args& args) {
                                        : args.weights.empty() ? "initial"
                                                               : args.weights},
                            {"torch_version", TORCH_VERSION},
-                           {"gflop_per_window", flops.total()},
+                           {"gflop_per_window", gflop},
                            {"cancel_checks", gaps.checks},
                            {"max_cancel_gap_ms", gaps.max_ms},
                            {"max_cancel_gap_after", gaps.max_after}};
+  if (modes.size() == 2) {
+    const double off_ms = median(times[0]), off_cpu_ms = median(cpu_times[0]);
+    std::fprintf(stderr,
+                 "  without the point head (median of %d): %.1f ms wall (%.1f%% less), %.1f ms "
+                 "CPU (%.1f%% less)\n",
+                 args.repeats, off_ms, 100.0 * (1.0 - off_ms / median_ms), off_cpu_ms,
+                 100.0 * (1.0 - off_cpu_ms / cpu_median));
+    result["ms_per_window_without_point_head"] = off_ms;
+    result["cpu_ms_per_window_without_point_head"] = off_cpu_ms;
+  }
+  if (!parts.empty()) {
+    nlohmann::json profile = nlohmann::json::object();
+    for (const PartProfile& p : parts) profile[p.part] = {{"ms", p.ms}, {"class_ms", p.class_ms}};
+    result["profile"] = profile;
+  }
   std::cout << result.dump() << std::endl;
   return 0;
 }

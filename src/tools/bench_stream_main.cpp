@@ -215,6 +215,9 @@ int run(int argc, char** argv) {
   j["cpu_ms_per_window_mean"] = mean(steady_cpu);
   j["align_ms_mean"] = mean(std::vector<double>(align_ms.begin() + 1, align_ms.end()));
   j["output_ms_mean"] = mean(output_ms);
+  // Without the first window (16 frames out, the output pool and remap tables filled).
+  j["output_ms_steady_mean"] = mean(
+      std::vector<double>(output_ms.begin() + (output_ms.size() > 1 ? 1 : 0), output_ms.end()));
   std::printf(
       "non-network streaming cost: %.1f ms wall, %.1f ms CPU per window of %d frames at %dx%d\n",
       mean(steady), mean(steady_cpu), window, width, height);

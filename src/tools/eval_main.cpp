@@ -10,8 +10,10 @@
 #include <nlohmann/json.hpp>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/dataset/dataset.h"
 #include "carve_ros/core/eval/cloud_metrics.h"
 #include "carve_ros/core/eval/fov_metrics.h"
+#include "carve_ros/core/eval/map_up.h"
 #include "carve_ros/core/eval/point_cloud.h"
 #include "carve_ros/core/eval/trajectory.h"
 #include "carve_ros/core/eval/trajectory_metrics.h"
@@ -33,6 +35,10 @@ constexpr const char* kUsage = R"(usage: carve eval <metric> [options]   (prints
            points_gt, points_pred
   fov   --gt G.json --pred P.json
         -> fov_rel
+  up    --dataset SPEC --est E.tum [--max-dt 0.02] [--stride 4] [--stamp-offset 0]
+        -> error_deg (the map's z against the true up: the dominant horizontal surfaces of the
+           dataset's ground-truth depth), pairs   (SPEC as scripts/carve offline --dataset;
+           --stamp-offset: seconds added to its stamps, 1 for a bag made by make-bag from it)
 )";
 
 struct UsageError : std::runtime_error {
@@ -164,11 +170,59 @@ json runFov(int argc, char** argv) {
           {"frames", r.frames}};
 }
 
+json runUp(int argc, char** argv) {
+  auto f = parseFlags(argc, argv, {"dataset", "est", "max-dt", "stride", "stamp-offset"},
+                      {"dataset", "est"});
+  const double offset_s =
+      f.count("stamp-offset") ? parseDouble("stamp-offset", f["stamp-offset"]) : 0.0;
+  const double max_dt = f.count("max-dt") ? parseDouble("max-dt", f["max-dt"]) : 0.02;
+  const double stride_value = f.count("stride") ? parseDouble("stride", f["stride"]) : 4.0;
+  if (stride_value < 1.0 || stride_value != std::floor(stride_value))
+    throw UsageError("--stride expects a whole number of pixels >= 1");
+  const int stride = static_cast<int>(stride_value);
+  const auto est = carve::eval::readTumTrajectory(f["est"]);
+  const auto dataset = carve::dataset::openDataset(f["dataset"]);
+  std::vector<cv::Mat> depth;
+  std::vector<Eigen::Isometry3d> gt_poses;
+  carve::eval::Trajectory gt;
+  carve::geometry::PinholeCamera camera;
+  for (std::size_t i = 0; i < dataset->size(); ++i) {
+    const carve::Frame frame = dataset->frame(i);
+    const auto& truth = frame.ground_truth;
+    if (truth.depth_m.empty() || !truth.T_W_C || !truth.camera) {
+      throw carve::Error(dataset->description() + " frame " + std::to_string(i) +
+                         ": no ground-truth depth, pose and camera (up needs all three)");
+    }
+    // Every stride-th pixel: the surfaces' normals need no more.
+    depth.push_back(carve::eval::subsampleDepth(truth.depth_m, stride));
+    camera = truth.camera->scaled(1.0 / stride, 1.0 / stride, depth.back().cols, depth.back().rows);
+    gt_poses.push_back(*truth.T_W_C);
+    gt.push_back({frame.stamp_ns * 1e-9 + offset_s, *truth.T_W_C});
+  }
+  std::vector<Eigen::Isometry3d> gt_matched, est_matched;
+  for (const auto& [a, b] : carve::eval::associate(gt, est, max_dt)) {
+    gt_matched.push_back(gt[a].T_W_C);
+    est_matched.push_back(est[b].T_W_C);
+  }
+  if (gt_matched.empty()) {
+    throw carve::Error(f["est"] + ": no pose within " + std::to_string(max_dt) +
+                       " s of any frame of " + dataset->description());
+  }
+  const Eigen::Vector3d up = carve::eval::trueUp(depth, camera, gt_poses);
+  const Eigen::Matrix3d R_gt_map = carve::eval::mapOrientation(gt_matched, est_matched);
+  return {{"metric", "up"},
+          {"error_deg", carve::eval::mapUpErrorDeg(R_gt_map, up)},
+          {"pairs", gt_matched.size()},
+          {"frames", gt_poses.size()},
+          {"true_up", {up.x(), up.y(), up.z()}}};
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   const std::map<std::string, json (*)(int, char**)> commands = {
-      {"ate", runAte}, {"rpe", runRpe}, {"depth", runDepth}, {"cloud", runCloud}, {"fov", runFov}};
+      {"ate", runAte},     {"rpe", runRpe}, {"depth", runDepth},
+      {"cloud", runCloud}, {"fov", runFov}, {"up", runUp}};
   if (argc >= 2 && (std::string(argv[1]) == "-h" || std::string(argv[1]) == "--help")) {
     std::cout << kUsage;
     return 0;

@@ -30,7 +30,8 @@ void usage(std::ostream& out) {
   --corrupt STR       groundtruth engine corruption, e.g. depth=0.02,trans=0.01,rot=0.5,fov=0.03,seed=1;
                       keys depth trans rot fov holes lowconf outliers drift_rot drift_scale seed
                       sim3 (README, `~corrupt`)
-  --window N --overlap K           window size and shared frames [16 / 4]
+  --window N|auto --overlap K      window size and shared frames [16 / 4]; auto: the largest
+                                   window whose predicted peak fits in the free memory
   --keyframe-disparity PX          keyframe gate (px at 518 width; 0 = every frame) [0]
   --align METHOD                   window alignment (see README) [median_scale_points]
   --scale-mode none|fixed|metric_depth|external_trajectory  [none; the last two use the dataset's ground truth]
@@ -90,9 +91,11 @@ int main(int argc, char** argv) {
         options.spec.threads = std::stoi(value());
       else if (arg == "--corrupt")
         options.spec.corrupt = value();
-      else if (arg == "--window")
-        options.window = std::stoi(value());
-      else if (arg == "--overlap")
+      else if (arg == "--window") {
+        const std::string window = value();
+        options.window_auto = window == "auto";
+        if (!options.window_auto) options.window = std::stoi(window);
+      } else if (arg == "--overlap")
         options.overlap = std::stoi(value());
       else if (arg == "--keyframe-disparity")
         options.keyframe_disparity_px = std::stod(value());

@@ -22,15 +22,14 @@
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/dataset/dataset.h"
 #include "carve_ros/core/eval/cloud_metrics.h"
+#include "carve_ros/core/eval/map_up.h"
 #include "carve_ros/core/eval/overview_image.h"
 #include "carve_ros/core/eval/point_cloud.h"
 #include "carve_ros/core/eval/trajectory.h"
 #include "carve_ros/core/eval/trajectory_metrics.h"
 #include "carve_ros/core/eval/video_depth_metrics.h"
-#include "carve_ros/core/geometry/gravity.h"
-#include "carve_ros/core/geometry/rotation.h"
-#include "carve_ros/core/geometry/up_estimator.h"
-#include "carve_ros/core/loop/loop_closer.h"
+#include "carve_ros/core/geometry/unprojection.h"
+#include "carve_ros/core/loop/map_builder.h"
 #include "carve_ros/core/mapping/octomap_mapper.h"
 #include "carve_ros/core/mapping/point_cloud.h"
 #include "carve_ros/core/stream/engine_factory.h"
@@ -83,32 +82,18 @@ cv::Mat depthToMillimetres(const cv::Mat& depth_m) {
   return mm;
 }
 
-// Every stride-th pixel (nearest), for the depth metrics.
-cv::Mat subsample(const cv::Mat& depth, int stride) {
-  cv::Mat out((depth.rows + stride - 1) / stride, (depth.cols + stride - 1) / stride, depth.type());
-  for (int v = 0; v < out.rows; ++v) {
-    for (int u = 0; u < out.cols; ++u)
-      out.at<float>(v, u) = depth.at<float>(v * stride, u * stride);
-  }
-  return out;
-}
-
 // Points of a depth map in the world frame (stride-th pixels), coloured from rgb when given.
 void appendWorldPoints(const cv::Mat& depth, const geometry::PinholeCamera& camera,
                        const cv::Mat& rgb, const Eigen::Isometry3d& T_W_C, int stride,
                        eval::PointCloud* cloud) {
-  for (int v = 0; v < depth.rows; v += stride) {
-    for (int u = 0; u < depth.cols; u += stride) {
-      const float z = depth.at<float>(v, u);
-      if (!std::isfinite(z) || z <= 0.0f) continue;
-      const Eigen::Vector3d p_C = camera.ray(u, v) * z;
-      cloud->points.push_back((T_W_C * p_C).cast<float>());
-      if (!rgb.empty()) {
-        const cv::Vec3b c = rgb.at<cv::Vec3b>(v * rgb.rows / depth.rows, u * rgb.cols / depth.cols);
-        cloud->colors.push_back({c[0], c[1], c[2]});
-      }
+  const geometry::PixelRays rays(camera, depth.cols, depth.rows);
+  geometry::forEachValidPixel(depth, stride, [&](int u, int v, float z) {
+    cloud->points.push_back((T_W_C * rays.point(u, v, z)).cast<float>());
+    if (!rgb.empty()) {
+      const cv::Vec3b c = rgb.at<cv::Vec3b>(v * rgb.rows / depth.rows, u * rgb.cols / depth.cols);
+      cloud->colors.push_back({c[0], c[1], c[2]});
     }
-  }
+  });
 }
 
 class Progress {
@@ -179,9 +164,8 @@ struct OfflineRunner::Session {
   bool use_calibration = false;  // the dataset's intrinsics become each frame's calibration
   std::unique_ptr<stream::Pipeline> pipeline;
   std::unique_ptr<mapping::OctomapMapper> mapper;
-  std::unique_ptr<loop::LoopCloser> loop;           // with --loop-closure on
-  std::unique_ptr<geometry::UpEstimator> level;     // with --relevel on and a gravity map frame
-  std::unique_ptr<geometry::UpEstimator> gt_level;  // the true up, from the ground truth
+  // The map frame, loop closure (--loop-closure) and re-levelling (--relevel), as the nodelet.
+  std::unique_ptr<loop::MapBuilder> map;
 };
 
 // What the streaming loop gathers from the windows, in the map frame the nodelet would publish.
@@ -201,11 +185,10 @@ struct OfflineRunner::Results {
   double focal_error_sum = 0.0, focal_error_max = 0.0;
   bool stopped_early = false;
   double total_s = 0.0;
-  // Per estimated pose: its keyframe and the map <- chain transform it was published with, and
-  // the cloud points it added ([begin, end) of cloud.points): what a loop correction re-poses.
+  // Per estimated pose: its keyframe, the re-levelling in force when it was published and the
+  // cloud points it added ([begin, end) of cloud.points): what a correction re-poses.
   std::vector<std::int64_t> keyframe_ids;
-  std::vector<Eigen::Isometry3d> T_map_chain;  // the map anchor's, without re-levelling
-  std::vector<Eigen::Matrix3d> R_level;        // the re-levelling in force when it was published
+  std::vector<Eigen::Matrix3d> R_level;
   Eigen::Matrix3d R_level_now = Eigen::Matrix3d::Identity();
   json levels = json::array();
   std::vector<std::pair<std::size_t, std::size_t>> cloud_ranges;
@@ -249,16 +232,13 @@ OfflineRunner::Session OfflineRunner::open() const {
     map_config.integrator.max_range_m = options_.max_range_m;
     s.mapper = std::make_unique<mapping::OctomapMapper>(map_config);
   }
-  if (options_.loop_closure) {
-    std::optional<geometry::PinholeCamera> camera;
-    if (s.use_calibration) camera = s.dataset->frame(s.begin).ground_truth.camera;
-    const loop::LoopClosureConfig loop_config;
-    s.loop = std::make_unique<loop::LoopCloser>(loop_config, *s.engine, camera);
-  }
-  if (options_.relevel &&
-      stream::mapAlignmentFromName(options_.map_alignment) == stream::MapAlignment::kGravity) {
-    s.level = std::make_unique<geometry::UpEstimator>();
-  }
+  loop::MapBuilderConfig map_config;
+  map_config.alignment = stream::mapAlignmentFromName(options_.map_alignment);
+  map_config.loop_closure = options_.loop_closure;
+  map_config.relevel = options_.relevel;
+  map_config.use_calibration = s.use_calibration;
+  map_config.max_keyframes = std::max<std::size_t>(1, s.end - s.begin);  // every output
+  s.map = std::make_unique<loop::MapBuilder>(map_config, *s.engine);
   return s;
 }
 
@@ -293,6 +273,22 @@ stream::PipelineConfig OfflineRunner::pipelineConfig() const {
   stream::PipelineConfig config;
   config.windows.window_size = options_.window;
   config.windows.overlap = options_.overlap;
+  const std::string engine_kind = options_.engine.empty() ? "groundtruth" : options_.engine;
+  if (options_.window_auto && engine_kind == "groundtruth") {
+    std::cerr << "--window auto = " << options_.window
+              << ": the groundtruth engine runs no network (the default is kept)\n";
+  } else if (options_.window_auto) {
+    // open() loaded the engine already: its weights are in use, the outputs are the images'.
+    stream::EngineSpec spec = options_.spec;
+    if (engine_kind == "tiny") spec.config = (tinyFixtureDir() / "config.json").string();
+    stream::EngineMemorySpec memory = stream::engineMemorySpec(spec, /*original_output=*/true);
+    memory.weights_loaded = true;
+    stream::WindowSizePlannerConfig planner;
+    planner.overlap = options_.overlap;
+    const stream::WindowSizePlan plan = stream::planWindowSizeForDevice(memory, planner);
+    config.windows.window_size = plan.window_size;
+    std::cerr << plan.reason << "\n";
+  }
   config.keyframes.min_disparity_px = options_.keyframe_disparity_px;
   config.alignment.method = stream::alignMethodFromName(options_.align);
   config.scale.mode = stream::scaleModeFromName(options_.scale_mode);
@@ -313,7 +309,6 @@ OfflineRunner::Results OfflineRunner::streamFrames(Session& s,
                                                    const std::function<bool()>& interrupted) const {
   Results r;
   r.strip_every = std::max<std::size_t>(1, (s.end - s.begin) / kStripFrames);
-  stream::MapAnchor anchor(stream::mapAlignmentFromName(options_.map_alignment));
   Progress progress(s.end - s.begin, options_.progress);
   for (std::size_t i = s.begin; i < s.end; ++i) {
     if (interrupted()) {
@@ -323,27 +318,19 @@ OfflineRunner::Results OfflineRunner::streamFrames(Session& s,
     }
     Frame frame = s.dataset->frame(i);
     if (s.use_calibration) frame.calibration = frame.ground_truth.camera;
-    collectWindows(s.pipeline->push(std::move(frame)), s, &anchor, &r);
+    collectWindows(s.pipeline->push(std::move(frame)), s, &r);
     progress.update(i + 1 - s.begin, s.pipeline->stats().keyframes, r.windows_total);
   }
-  collectWindows(s.pipeline->flush(), s, &anchor, &r);
+  collectWindows(s.pipeline->flush(), s, &r);
   applyCorrections(s, &r);
   r.total_s = progress.seconds();
   return r;
 }
 
 void OfflineRunner::collectWindows(const std::vector<stream::WindowResult>& windows, Session& s,
-                                   stream::MapAnchor* anchor, Results* r) const {
+                                   Results* r) const {
   for (const auto& w : windows) {
-    anchor->observe(w);
-    if (w.first_in_chain) {
-      // A new map frame: its up is fixed anew by the anchor, re-levelling starts over.
-      r->R_level_now.setIdentity();
-      if (s.level) s.level->reset();
-    }
-    const Eigen::Isometry3d T_map_chain = anchor->T_map_chain();
-    Eigen::Isometry3d R_level = Eigen::Isometry3d::Identity();
-    R_level.linear() = r->R_level_now;
+    s.map->anchor(w);
     ++r->windows_total;
     r->windows_rejected += w.rejected ? 1 : 0;
     r->inference_ms += w.inference_ms;
@@ -351,13 +338,11 @@ void OfflineRunner::collectWindows(const std::vector<stream::WindowResult>& wind
     r->windows.push_back(windowJson(w));
     for (const auto& f : w.frames) {
       r->keyframe_ids.push_back(f.keyframe_id);
-      r->T_map_chain.push_back(T_map_chain);
-      r->R_level.push_back(r->R_level_now);
-      collectFrame(f, R_level * T_map_chain * f.T_W_C, s, r);
+      r->R_level.push_back(s.map->levelRotation());
+      collectFrame(f, s.map->mapPose(f), s, r);
     }
-    level(w, s, r);
-    if (!s.loop) continue;
-    for (const loop::LoopEvent& e : s.loop->addWindow(w)) {
+    const loop::MapBuilder::Update update = s.map->addWindow(w);
+    for (const loop::LoopEvent& e : update.loops) {
       json entry = {{"keyframe_a", e.keyframe_a},     {"keyframe_b", e.keyframe_b},
                     {"stamp_a", tumStamp(e.stamp_a)}, {"stamp_b", tumStamp(e.stamp_b)},
                     {"similarity", e.similarity},     {"inliers", e.inliers},
@@ -371,59 +356,34 @@ void OfflineRunner::collectWindows(const std::vector<stream::WindowResult>& wind
         entry["graph_edges"] = e.graph_edges;
         r->loops.push_back(entry);
         r->loop_keyframes.emplace_back(e.keyframe_a, e.keyframe_b);
-        if (s.level) {
-          // The up estimate follows the corrected poses (in the map frame in force).
-          Eigen::Isometry3d level_now = Eigen::Isometry3d::Identity();
-          level_now.linear() = r->R_level_now;
-          for (const auto& [id, T_W_C] : s.loop->correctedPoses())
-            s.level->updatePose(id, level_now * T_map_chain * T_W_C);
-        }
       } else {
         entry["reason"] = e.reason;
         r->loops_rejected.push_back(entry);
       }
     }
+    for (const loop::MapCorrectionEvent& c : update.corrections) {
+      if (c.kind != loop::MapCorrectionEvent::Kind::kLevel) continue;
+      r->levels.push_back({{"keyframe", w.frames.back().keyframe_id},
+                           {"stamp", tumStamp(w.frames.back().stamp_ns)},
+                           {"angle_deg", c.level_deg},
+                           {"supporting_keyframes", c.supporting_keyframes},
+                           {"keyframes", c.level_keyframes}});
+    }
   }
-}
-
-void OfflineRunner::level(const stream::WindowResult& w, Session& s, Results* r) const {
-  if (!s.level || w.rejected || w.frames.empty()) return;
-  const std::size_t first = r->keyframe_ids.size() - w.frames.size();
-  for (std::size_t i = 0; i < w.frames.size(); ++i) {
-    const stream::FrameOutput& f = w.frames[i];
-    s.level->addKeyframe(f.keyframe_id, f.depth, f.confidence, f.camera,
-                         r->estimated[first + i].T_W_C);
-  }
-  const std::optional<Eigen::Matrix3d> R = s.level->proposeRelevel();
-  if (!R) return;
-  const geometry::UpEstimate estimate = s.level->estimate();
-  r->R_level_now = *R * r->R_level_now;
-  s.level->applyCorrection(*R);
-  r->levels.push_back({{"keyframe", w.frames.back().keyframe_id},
-                       {"stamp", tumStamp(w.frames.back().stamp_ns)},
-                       {"angle_deg", estimate.angle_to_current_deg},
-                       {"supporting_keyframes", estimate.supporting_keyframes},
-                       {"keyframes", estimate.keyframes}});
 }
 
 void OfflineRunner::applyCorrections(Session& s, Results* r) const {
+  // Every output at its final map pose; its cloud points move with it.
   std::map<mapping::KeyframeId, Eigen::Isometry3d> map_poses;
+  for (const loop::MapKeyframe& k : s.map->keyframes()) map_poses[k.keyframe_id] = k.T_map_C;
+  r->R_level_now = s.map->levelRotation();
   for (std::size_t i = 0; i < r->keyframe_ids.size(); ++i) {
-    // Published as R_level[i] * T_map_chain[i] * T_W_C; final: the last re-levelling and the
-    // loop closer's corrected T_W_C.
-    Eigen::Isometry3d level_then = Eigen::Isometry3d::Identity(), level_now = level_then;
-    level_then.linear() = r->R_level[i];
-    level_now.linear() = r->R_level_now;
-    Eigen::Isometry3d T_W_C = (level_then * r->T_map_chain[i]).inverse() * r->estimated[i].T_W_C;
-    if (s.loop) {
-      if (const auto corrected = s.loop->correctedPose(r->keyframe_ids[i])) T_W_C = *corrected;
-    }
-    const Eigen::Isometry3d corrected = level_now * r->T_map_chain[i] * T_W_C;
-    const Eigen::Isometry3d move = corrected * r->estimated[i].T_W_C.inverse();
+    const auto it = map_poses.find(r->keyframe_ids[i]);
+    if (it == map_poses.end()) continue;
+    const Eigen::Isometry3d move = it->second * r->estimated[i].T_W_C.inverse();
     for (std::size_t p = r->cloud_ranges[i].first; p < r->cloud_ranges[i].second; ++p)
       r->cloud.points[p] = (move * r->cloud.points[p].cast<double>()).cast<float>();
-    r->estimated[i].T_W_C = corrected;
-    map_poses[r->keyframe_ids[i]] = corrected;
+    r->estimated[i].T_W_C = it->second;
   }
   if (s.mapper && (!r->loops.empty() || !r->levels.empty())) {
     s.mapper->updatePoses(map_poses);
@@ -497,11 +457,11 @@ void OfflineRunner::collectGroundTruth(const stream::FrameOutput& f, double stam
       static_cast<double>(f.depth.cols) / source.rgb.cols,
       static_cast<double>(f.depth.rows) / source.rgb.rows, f.depth.cols, f.depth.rows);
   appendWorldPoints(gt_depth, gt_cam, cv::Mat(), *gt.T_W_C, kCloudStride, &r->gt_cloud);
-  r->eval_gt_depth.push_back(subsample(gt_depth, kDepthEvalStride));
+  r->eval_gt_depth.push_back(eval::subsampleDepth(gt_depth, kDepthEvalStride));
   r->eval_gt_pose.push_back(*gt.T_W_C);
   r->eval_gt_camera = gt_cam.scaled(1.0 / kDepthEvalStride, 1.0 / kDepthEvalStride,
                                     r->eval_gt_depth.back().cols, r->eval_gt_depth.back().rows);
-  r->eval_depth.push_back(subsample(f.depth, kDepthEvalStride));
+  r->eval_depth.push_back(eval::subsampleDepth(f.depth, kDepthEvalStride));
   if (options_.write_depth) {
     fs::create_directories(s.out / "gt_depth");
     cv::imwrite((s.out / "gt_depth" / depth_name).string(), depthToMillimetres(gt_depth));
@@ -567,7 +527,7 @@ OfflineSummary OfflineRunner::report(const Session& s, const Results& r,
                    {"focal_error_mean_abs", focal_error_mean},
                    {"focal_error_max_abs", r.focal_error_max}}},
                  {"per_window", r.windows},
-                 {"loop_closure", static_cast<bool>(s.loop)},
+                 {"loop_closure", options_.loop_closure},
                  {"loops", r.loops},
                  {"loops_rejected", r.loops_rejected},
                  {"map", map_json}};
@@ -589,8 +549,8 @@ OfflineSummary OfflineRunner::report(const Session& s, const Results& r,
          << " max " << r.focal_error_max;
   }
   text << "\n";
-  if (s.loop) {
-    const loop::LoopClosureStats& st = s.loop->stats();
+  if (const loop::LoopCloser* loop = s.map->loopCloser()) {
+    const loop::LoopClosureStats& st = loop->stats();
     text << "  loops        : " << r.loops.size() << " accepted, " << r.loops_rejected.size()
          << " rejected (" << st.revisits << " keyframes with a verified revisit)\n";
   } else {
@@ -643,29 +603,16 @@ void OfflineRunner::evaluateMapUp(const Results& r, const geometry::Sim3& S_gt_e
                                   std::ostream& text) const {
   if (r.eval_gt_depth.size() < 10 || r.R_level.size() != r.estimated.size()) return;
   // The true up: the dominant horizontal surfaces of the ground-truth depth over the whole
-  // sequence, searched around the ground-truth cameras' own up.
-  std::vector<Eigen::Isometry3d> gt_poses;
-  for (const auto& p : r.ground_truth) gt_poses.push_back(p.T_W_C);
-  geometry::UpEstimatorConfig config;
-  config.current_up_W = geometry::estimateUpFromCameras(gt_poses);
-  config.pixel_stride = 1;  // already subsampled
-  config.smoothing_radius_px = 1;
-  config.normal_baseline_px = 2;
-  geometry::UpEstimator truth(config);
-  for (std::size_t i = 0; i < r.eval_gt_depth.size(); ++i) {
-    truth.addKeyframe(static_cast<std::int64_t>(i), r.eval_gt_depth[i], cv::Mat(), r.eval_gt_camera,
-                      r.eval_gt_pose[i]);
-  }
-  const Eigen::Vector3d up_gt = truth.estimate().up_W;
-  // The map's orientation in the ground truth's frame from the cameras' orientations (a
-  // rotation average: exact up to the pose noise, unlike the trajectory alignment's rotation,
-  // which a short, nearly straight path leaves free about its direction).
+  // sequence; the map's orientation from the cameras' (a rotation average, see eval/map_up.h).
+  const Eigen::Vector3d up_gt = eval::trueUp(r.eval_gt_depth, r.eval_gt_camera, r.eval_gt_pose);
   Eigen::Matrix3d R_gt_map = S_gt_est.R;
   if (r.ground_truth.size() == r.estimated.size()) {
-    Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
-    for (std::size_t i = 0; i < r.estimated.size(); ++i)
-      sum += r.ground_truth[i].T_W_C.linear() * r.estimated[i].T_W_C.linear().transpose();
-    R_gt_map = geometry::nearestRotation(sum);
+    std::vector<Eigen::Isometry3d> gt, est;
+    for (std::size_t i = 0; i < r.estimated.size(); ++i) {
+      gt.push_back(r.ground_truth[i].T_W_C);
+      est.push_back(r.estimated[i].T_W_C);
+    }
+    R_gt_map = eval::mapOrientation(gt, est);
   }
   const Eigen::Vector3d up_map = (R_gt_map.transpose() * up_gt).normalized();
   // The map frame in force when keyframe i was published, expressed in the final one.

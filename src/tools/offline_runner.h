@@ -15,6 +15,7 @@
 #include "carve_ros/core/stream/engine_factory.h"
 #include "carve_ros/core/stream/map_alignment.h"
 #include "carve_ros/core/stream/pipeline.h"
+#include "carve_ros/core/stream/window_size_planner.h"
 
 namespace carve::tools {
 
@@ -24,6 +25,7 @@ struct OfflineOptions {
   std::string engine;  // groundtruth | tiny | network; "" = groundtruth when the dataset has it
   stream::EngineSpec spec;  // weights, config, key_mapping, device, dtype, threads, corrupt
   int window = 16;
+  bool window_auto = false;  // --window auto: from the free memory (stream/window_size_planner.h)
   int overlap = 4;
   double keyframe_disparity_px = 0.0;
   std::string align = "median_scale_points";
@@ -72,12 +74,9 @@ class OfflineRunner {
   Results streamFrames(Session& session, const std::function<bool()>& interrupted) const;
   // One batch of window results, anchored in the map frame the nodelet would publish.
   void collectWindows(const std::vector<stream::WindowResult>& windows, Session& session,
-                      stream::MapAnchor* anchor, Results* results) const;
+                      Results* results) const;
   void collectFrame(const stream::FrameOutput& frame, const Eigen::Isometry3d& T_map_C,
                     Session& session, Results* results) const;
-  // Re-levelling: feeds the window's outputs to the up estimator and re-levels the map frame
-  // once the estimate has moved and is supported.
-  void level(const stream::WindowResult& window, Session& session, Results* results) const;
   // Applies the final loop corrections and re-levelling to the trajectory, the cloud and the map.
   void applyCorrections(Session& session, Results* results) const;
   void collectGroundTruth(const stream::FrameOutput& frame, double stamp_s,

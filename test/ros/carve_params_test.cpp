@@ -124,6 +124,68 @@ TEST(CarveParamsTest, MarkdownTableListsEveryParameterWithItsDefault) {
   const std::string table = markdownTable(carveNodeletParams());
   EXPECT_NE(table.find("| `~queue_size` | `4` |"), std::string::npos) << table;
   EXPECT_NE(table.find("| `~map_frame` | `\"map\"` |"), std::string::npos) << table;
+  EXPECT_NE(
+      table.find("| `~window_size` | `8` | frames per network window (GPU 16, CPU 8), or auto"),
+      std::string::npos)
+      << table;
+}
+
+TEST(CarveParamsTest, WindowSizeIsANumberOrAuto) {
+  CarveNodeletConfig config;
+  XmlRpc::XmlRpcValue twelve(12);
+  EXPECT_EQ(readWindowSize(twelve, config), "");
+  EXPECT_EQ(config.pipeline.windows.window_size, 12);
+  EXPECT_FALSE(config.window_size_auto);
+  XmlRpc::XmlRpcValue automatic("auto");
+  EXPECT_EQ(readWindowSize(automatic, config), "");
+  EXPECT_TRUE(config.window_size_auto);
+  EXPECT_EQ(carveNodeletParams()[0].name, "map_frame");
+  for (const auto& entry : carveNodeletParams()) {
+    if (entry.name == "window_size") {
+      EXPECT_EQ(entry.show(config), "auto");
+    }
+  }
+  // A bad value names the parameter and what it accepts; the config is unchanged.
+  XmlRpc::XmlRpcValue big("big");
+  EXPECT_EQ(readWindowSize(big, config),
+            "~window_size is big (a string); expected an integer or auto");
+  XmlRpc::XmlRpcValue half(8.5);
+  EXPECT_EQ(readWindowSize(half, config),
+            "~window_size is 8.5 (a double); expected an integer or auto");
+  EXPECT_TRUE(config.window_size_auto);
+  EXPECT_EQ(config.pipeline.windows.window_size, 12);
+}
+
+TEST(CarveParamsTest, WindowSizeAutoIsResolvedFromTheFreeMemory) {
+  constexpr double kGiB = 1024.0 * 1024.0 * 1024.0;
+  CarveNodeletConfig config;
+  config.engine.weights = "/some/model.safetensors";
+  std::string reason;
+  // Not auto: untouched.
+  EXPECT_EQ(resolveAutoWindowSize(config, 1.0 * kGiB, &reason), "");
+  EXPECT_EQ(config.pipeline.windows.window_size, 8);
+  config.window_size_auto = true;
+  EXPECT_EQ(resolveAutoWindowSize(config, 12.0 * kGiB, &reason), "");
+  const int small = config.pipeline.windows.window_size;
+  EXPECT_GE(small, config.pipeline.windows.overlap + 2);
+  EXPECT_NE(reason.find("window_size auto = " + std::to_string(small) + " on cpu (fp32"),
+            std::string::npos)
+      << reason;
+  EXPECT_EQ(validate(config), "");
+  EXPECT_EQ(resolveAutoWindowSize(config, 64.0 * kGiB, &reason), "");
+  EXPECT_GT(config.pipeline.windows.window_size, small);
+  // Not even the smallest window fits: an error naming the parameter, nothing chosen.
+  config.pipeline.windows.window_size = 8;
+  const std::string error = resolveAutoWindowSize(config, 2.0 * kGiB, &reason);
+  EXPECT_EQ(error.rfind("~window_size auto: not even the smallest window of 4 frames", 0), 0u)
+      << error;
+  EXPECT_EQ(config.pipeline.windows.window_size, 8);
+  // The groundtruth engine runs no network: the default stays.
+  config.engine.kind = "groundtruth";
+  config.engine.weights.clear();
+  EXPECT_EQ(resolveAutoWindowSize(config, 1.0 * kGiB, &reason), "");
+  EXPECT_EQ(config.pipeline.windows.window_size, 8);
+  EXPECT_NE(reason.find("groundtruth engine runs no network"), std::string::npos) << reason;
 }
 
 }  // namespace

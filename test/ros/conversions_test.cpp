@@ -2,11 +2,15 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <limits>
 #include <string>
+#include <vector>
 
+#include <cv_bridge/cv_bridge.h>
 #include <sensor_msgs/image_encodings.h>
 
 #include "carve_ros/core/common/error.h"
@@ -208,6 +212,50 @@ TEST(ConversionsTest, FloatImageRoundTripsAndRefusesOtherTypes) {
   EXPECT_THROW(toFloatImage(cv::Mat(2, 2, CV_8UC1), header), carve::Error);
 }
 
+// The same message fields and bytes (header included).
+void expectSameImage(const sensor_msgs::Image& a, const sensor_msgs::Image& b) {
+  EXPECT_EQ(a.header.seq, b.header.seq);
+  EXPECT_EQ(a.header.stamp, b.header.stamp);
+  EXPECT_EQ(a.header.frame_id, b.header.frame_id);
+  EXPECT_EQ(a.height, b.height);
+  EXPECT_EQ(a.width, b.width);
+  EXPECT_EQ(a.encoding, b.encoding);
+  EXPECT_EQ(a.is_bigendian, b.is_bigendian);
+  EXPECT_EQ(a.step, b.step);
+  EXPECT_TRUE(a.data == b.data);
+}
+
+TEST(ConversionsTest, ImagesEqualCvBridgesMessageByteForByte) {
+  std_msgs::Header header;
+  header.seq = 7;
+  header.stamp = ros::Time(12, 345);
+  header.frame_id = "cam";
+  cv::Mat depth(39, 52, CV_32FC1);
+  cv::randu(depth, cv::Scalar(-1.0), cv::Scalar(5.0));
+  depth.at<float>(3, 4) = std::numeric_limits<float>::quiet_NaN();
+  cv::Mat rgb(39, 52, CV_8UC3);
+  cv::randu(rgb, cv::Scalar::all(0), cv::Scalar::all(256));
+  // Dense images and views with row padding (copied row by row).
+  const cv::Mat depth_view = depth(cv::Rect(3, 2, 31, 17));
+  const cv::Mat rgb_view = rgb(cv::Rect(5, 1, 29, 20));
+  ASSERT_FALSE(depth_view.isContinuous());
+  ASSERT_FALSE(rgb_view.isContinuous());
+  for (const cv::Mat& d : {depth, depth_view}) {
+    expectSameImage(
+        *toFloatImage(d, header),
+        *cv_bridge::CvImage(header, sensor_msgs::image_encodings::TYPE_32FC1, d).toImageMsg());
+  }
+  for (const cv::Mat& c : {rgb, rgb_view}) {
+    expectSameImage(
+        *toRgbImage(c, header),
+        *cv_bridge::CvImage(header, sensor_msgs::image_encodings::RGB8, c).toImageMsg());
+  }
+  const cv::Mat empty(0, 0, CV_32FC1);
+  expectSameImage(
+      *toFloatImage(empty, header),
+      *cv_bridge::CvImage(header, sensor_msgs::image_encodings::TYPE_32FC1, empty).toImageMsg());
+}
+
 TEST(ConversionsTest, RgbImageRoundTripsAndRefusesOtherTypes) {
   cv::Mat rgb(2, 3, CV_8UC3);
   for (int i = 0; i < 6; ++i) rgb.at<cv::Vec3b>(i / 3, i % 3) = cv::Vec3b(i, 10 + i, 20 + i);
@@ -306,6 +354,90 @@ TEST(ConversionsTest, OrganisedCloudHasPclXyzrgbLayoutAndUnprojectsDepth) {
   std::uint32_t packed;
   std::memcpy(&packed, &cloud->data[16], 4);
   EXPECT_EQ(packed & 0xffffffu, (10u << 16) | (20u << 8) | 30u);
+}
+
+// toOrganisedCloud written the plain way (per pixel at<>, the pinhole maths inline, a zeroed
+// buffer): the reference its message must equal byte for byte.
+std::vector<std::uint8_t> referenceCloudData(const cv::Mat& depth, const cv::Mat& rgb,
+                                             const cv::Mat& confidence,
+                                             const carve::geometry::PinholeCamera& camera) {
+  std::vector<std::uint8_t> data(static_cast<std::size_t>(depth.rows) * depth.cols * 32, 0);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  for (int v = 0; v < depth.rows; ++v) {
+    for (int u = 0; u < depth.cols; ++u) {
+      std::uint8_t* point = &data[(static_cast<std::size_t>(v) * depth.cols + u) * 32];
+      const float z = depth.at<float>(v, u);
+      float xyz[3] = {nan, nan, nan};
+      if (std::isfinite(z) && z > 0.0f) {
+        xyz[0] = static_cast<float>((u - camera.cx) / camera.fx * z);
+        xyz[1] = static_cast<float>((v - camera.cy) / camera.fy * z);
+        xyz[2] = z;
+      }
+      std::memcpy(point, xyz, sizeof(xyz));
+      std::uint32_t packed = 0xffffffffu;
+      if (!rgb.empty()) {
+        const int row =
+            std::min(rgb.rows - 1, static_cast<int>(v * (double(rgb.rows) / depth.rows)));
+        const int col =
+            std::min(rgb.cols - 1, static_cast<int>(u * (double(rgb.cols) / depth.cols)));
+        const cv::Vec3b& c = rgb.at<cv::Vec3b>(row, col);
+        packed = 0xff000000u | (std::uint32_t{c[0]} << 16) | (std::uint32_t{c[1]} << 8) | c[2];
+      }
+      std::memcpy(point + 16, &packed, 4);
+      const float conf = confidence.empty() ? 1.0f : confidence.at<float>(v, u);
+      std::memcpy(point + 20, &conf, 4);
+    }
+  }
+  return data;
+}
+
+TEST(ConversionsTest, OrganisedCloudEqualsAReferenceUnprojectionByteForByte) {
+  struct Case {
+    int width, height, rgb_width, rgb_height;
+    bool confidence;
+  };
+  for (const Case& c :
+       {Case{518, 392, 518, 392, true}, Case{64, 48, 640, 480, true}, Case{53, 31, 17, 40, false},
+        Case{40, 30, 0, 0, true}, Case{7, 5, 0, 0, false}}) {
+    SCOPED_TRACE(std::to_string(c.width) + "x" + std::to_string(c.height) + " rgb " +
+                 std::to_string(c.rgb_width) + "x" + std::to_string(c.rgb_height));
+    cv::Mat depth(c.height, c.width, CV_32FC1);
+    cv::randu(depth, cv::Scalar(-0.5), cv::Scalar(6.0));  // about 8% invalid (<= 0)
+    depth.at<float>(0, 1) = std::numeric_limits<float>::quiet_NaN();
+    depth.at<float>(c.height - 1, 0) = std::numeric_limits<float>::infinity();
+    cv::Mat rgb;
+    if (c.rgb_width > 0) {
+      rgb.create(c.rgb_height, c.rgb_width, CV_8UC3);
+      cv::randu(rgb, cv::Scalar::all(0), cv::Scalar::all(256));
+    }
+    cv::Mat confidence;
+    if (c.confidence) {
+      confidence.create(c.height, c.width, CV_32FC1);
+      cv::randu(confidence, cv::Scalar(0.0), cv::Scalar(10.0));
+    }
+    // Intrinsics of another size than the depth: only fx, fy, cx, cy are used.
+    const carve::geometry::PinholeCamera camera{
+        0.83 * c.width, 0.91 * c.width, 0.5 * c.width - 0.37, 0.5 * c.height + 1.3, 1, 1};
+    std_msgs::Header header;
+    header.frame_id = "cam";
+    const auto cloud = toOrganisedCloud(depth, rgb, confidence, camera, header);
+    EXPECT_EQ(cloud->header.frame_id, "cam");
+    EXPECT_EQ(cloud->row_step, 32u * c.width);
+    EXPECT_TRUE(cloud->data == referenceCloudData(depth, rgb, confidence, camera));
+  }
+  // Views with row padding are read through their row pointers.
+  cv::Mat depth(30, 40, CV_32FC1);
+  cv::randu(depth, cv::Scalar(0.1), cv::Scalar(6.0));
+  cv::Mat confidence(30, 40, CV_32FC1);
+  cv::randu(confidence, cv::Scalar(0.0), cv::Scalar(10.0));
+  cv::Mat rgb(30, 40, CV_8UC3);
+  cv::randu(rgb, cv::Scalar::all(0), cv::Scalar::all(256));
+  const cv::Rect roi(3, 4, 25, 21);
+  const carve::geometry::PinholeCamera camera{30.0, 31.0, 12.5, 10.0, 25, 21};
+  const auto cloud =
+      toOrganisedCloud(depth(roi), rgb(roi), confidence(roi), camera, std_msgs::Header());
+  EXPECT_TRUE(cloud->data == referenceCloudData(depth(roi).clone(), rgb(roi).clone(),
+                                                confidence(roi).clone(), camera));
 }
 
 TEST(ConversionsTest, PoseRoundTrip) {

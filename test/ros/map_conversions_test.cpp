@@ -4,9 +4,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <limits>
 #include <string>
+#include <vector>
 
 #include <sensor_msgs/PointField.h>
 
@@ -74,6 +76,61 @@ TEST(MapConversionsTest, BigEndianCloudGivesTheSamePoints) {
     EXPECT_EQ(a.points[i], b.points[i]) << i;
     EXPECT_EQ(a.colors[i], b.colors[i]) << i;
     EXPECT_EQ(a.confidence[i], b.confidence[i]) << i;
+  }
+}
+
+// fromOrganisedCloud written the plain way (pointOffset and memcpy per point, push_back).
+carve::mapping::PointCloud referenceDecode(const sensor_msgs::PointCloud2& cloud, int stride) {
+  const carve::PointCloudLayout layout = checkCloudMessage(cloud);
+  carve::mapping::PointCloud out;
+  auto read = [&](std::size_t offset) {
+    float f;
+    std::memcpy(&f, &cloud.data[offset], 4);
+    return f;
+  };
+  const std::size_t row_stride = layout.height > 1 ? stride : 1;
+  for (std::size_t v = 0; v < layout.height; v += row_stride) {
+    for (std::size_t u = 0; u < layout.width; u += stride) {
+      const std::size_t p = layout.pointOffset(u, v);
+      const Eigen::Vector3f xyz(read(p + layout.x), read(p + layout.y), read(p + layout.z));
+      if (!xyz.allFinite()) continue;
+      out.points.push_back(xyz);
+      std::uint32_t packed;
+      std::memcpy(&packed, &cloud.data[p + *layout.rgb], 4);
+      out.colors.push_back({static_cast<std::uint8_t>(packed >> 16),
+                            static_cast<std::uint8_t>(packed >> 8),
+                            static_cast<std::uint8_t>(packed)});
+      out.confidence.push_back(read(p + *layout.confidence));
+    }
+  }
+  return out;
+}
+
+TEST(MapConversionsTest, DecodeEqualsAReferenceDecodeForEveryStrideAndByteOrder) {
+  cv::Mat depth(97, 131, CV_32FC1);
+  cv::randu(depth, cv::Scalar(-0.5), cv::Scalar(6.0));  // about 8% invalid
+  cv::Mat rgb(97, 131, CV_8UC3);
+  cv::randu(rgb, cv::Scalar::all(0), cv::Scalar::all(256));
+  cv::Mat conf(97, 131, CV_32FC1);
+  cv::randu(conf, cv::Scalar(0.0), cv::Scalar(10.0));
+  const carve::geometry::PinholeCamera camera{110.0, 112.0, 65.2, 48.7, 131, 97};
+  const sensor_msgs::PointCloud2 little = *toOrganisedCloud(depth, rgb, conf, camera, {});
+  sensor_msgs::PointCloud2 big = little;
+  big.is_bigendian = 1;
+  for (std::size_t i = 0; i + 3 < big.data.size(); i += 4) {
+    std::reverse(big.data.begin() + i, big.data.begin() + i + 4);  // every field is 4 bytes
+  }
+  for (int stride : {1, 2, 3, 130, 131, 1000}) {
+    SCOPED_TRACE("stride " + std::to_string(stride));
+    const auto expected = referenceDecode(little, stride);
+    ASSERT_GT(expected.size(), 0u);
+    for (const sensor_msgs::PointCloud2* cloud :
+         {&little, static_cast<const sensor_msgs::PointCloud2*>(&big)}) {
+      const auto decoded = fromOrganisedCloud(*cloud, stride);
+      EXPECT_EQ(decoded.points, expected.points);
+      EXPECT_EQ(decoded.colors, expected.colors);
+      EXPECT_EQ(decoded.confidence, expected.confidence);
+    }
   }
 }
 

@@ -69,6 +69,28 @@ class OutputRecorder:
             self.windows.append(msg)
 
 
+def pose_tuple(pose):
+    """geometry_msgs/Pose -> (x, y, z, qx, qy, qz, qw)."""
+    p, o = pose.position, pose.orientation
+    return (p.x, p.y, p.z, o.x, o.y, o.z, o.w)
+
+
+def nodelet_diagnostics(msg, octomap_key=lambda name: "octomap"):
+    """DiagnosticArray -> {"carve" | octomap_key(name): {key: value}} for the nodelets' statuses
+    (CarveNodelet's "<name>: pipeline", OctomapNodelet's "<name>: octomap")."""
+    found = {}
+    for s in msg.status:
+        name = s.name.lstrip("/")
+        if name.endswith(": pipeline"):
+            key = "carve"
+        elif name.endswith(": octomap"):
+            key = octomap_key(name)
+        else:
+            continue
+        found[key] = {kv.key: kv.value for kv in s.values}
+    return found
+
+
 def umeyama_sim3(src, dst):
     """Least-squares similarity dst ~ s R src + t (Umeyama 1991)."""
     mu_s, mu_d = src.mean(0), dst.mean(0)

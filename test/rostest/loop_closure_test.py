@@ -18,7 +18,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
 
-from carve_bag_checks import ate_rmse
+from carve_bag_checks import ate_rmse, nodelet_diagnostics, pose_tuple
 from carve_ros.msg import MapCorrection
 
 IMAGE_TOPIC = "/camera/rgb/image_raw"
@@ -53,11 +53,6 @@ def ground_truth(bag_file):
 
 def position(pose):
     return (pose.position.x, pose.position.y, pose.position.z)
-
-
-def pose_tuple(pose):
-    o = pose.orientation
-    return position(pose) + (o.x, o.y, o.z, o.w)
 
 
 def subscribed(topic):
@@ -123,21 +118,18 @@ class LoopClosureTest(unittest.TestCase):
 
     @classmethod
     def on_correction(cls, msg):
+        # Loops only: a re-level (kind "level", relevel_bag.test checks those) may come too.
+        if msg.kind != "loop":
+            return
         with cls.lock:
             cls.corrections.append(msg)
 
     @classmethod
     def on_diagnostics(cls, msg):
-        for s in msg.status:
-            name = s.name.lstrip("/")
-            if name.endswith(": pipeline"):
-                key = "carve"
-            elif name.endswith(": octomap"):
-                key = "raw" if "octomap_raw" in name else "octomap"
-            else:
-                continue
-            with cls.lock:
-                cls.diag[key] = {kv.key: kv.value for kv in s.values}
+        found = nodelet_diagnostics(
+            msg, octomap_key=lambda name: "raw" if "octomap_raw" in name else "octomap")
+        with cls.lock:
+            cls.diag.update(found)
 
     def ate(self, positions):
         stamps = sorted(s for s in positions if s in self.gt)

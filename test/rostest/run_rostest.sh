@@ -76,6 +76,16 @@ if declares compressed_shared_bag; then
     --depth-topic /cam_c/depth/image_raw --camera-frame camera_c_optical --gt-frame camera_gt_c
   args+=("compressed_shared_bag:=$compressed")
 fi
+# <arg name="level_bag"/> + <arg name="level_dataset"/>: 45 frames of the 7-Scenes loop data
+# (sequence frames 600-688, no other test uses them) as a bag, and the dataset spec of the same
+# frames for the test's ground truth.
+if declares level_bag; then
+  level_data="$shared/data/7scenes_redkitchen_loop"
+  require_shared "$level_data/frame-000688.pose.txt"
+  level_dataset="7scenes:$level_data,frames=300:345"
+  make_bag "$bag_dir/7scenes_loop_600_688.bag" "$level_dataset"
+  args+=("level_bag:=$bag_dir/7scenes_loop_600_688.bag" "level_dataset:=$level_dataset")
+fi
 if declares tiny_dir; then
   tiny="$shared/fixtures/vggt_tiny"
   require_shared "$tiny/weights.safetensors"

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -64,9 +65,15 @@ struct CarveNodeletConfig {
   // Loop closure (carve::loop::LoopCloser): revisits measured by the engine, a pose graph,
   // the path, poses, TF and MapCorrection corrected live.
   bool loop_closure = true;
+  // Re-levelling (carve::geometry::UpEstimator): the map's up re-estimated from the horizontal
+  // surfaces of every keyframe so far, corrected through the same path as a loop.
+  bool relevel = true;
 
   // The streaming core (keyframes, windows, alignment, outputs, metric scale).
   carve::stream::PipelineConfig pipeline;
+  // ~window_size auto: pipeline.windows.window_size is chosen from the engine device's free
+  // memory when the config is loaded (resolveAutoWindowSize, stream/window_size_planner.h).
+  bool window_size_auto = false;
 
   // A CPU-sized window by default (the nodelet's default device is cpu): 8 frames, 2 shared.
   CarveNodeletConfig() { pipeline.windows = carve::stream::WindowSchedulerConfig::cpuDefaults(); }
@@ -77,6 +84,18 @@ const std::vector<ParamEntry<CarveNodeletConfig>>& carveNodeletParams();
 // Reads every entry of the table from pnh (defaults where unset). Invalid enum names are
 // reported in *error (first one), the rest of the config is still read.
 CarveNodeletConfig loadCarveNodeletConfig(const ros::NodeHandle& pnh, std::string* error);
+
+// ~window_size as the server holds it: an integer, or the string "auto" (sets
+// window_size_auto). Returns "" or an error naming ~window_size; config is unchanged on error.
+std::string readWindowSize(XmlRpc::XmlRpcValue& raw, CarveNodeletConfig& config);
+
+// With window_size_auto, sets pipeline.windows.window_size to the largest window whose predicted
+// peak fits in free_bytes (nullopt: the free memory of ~device, read now) and says which and why
+// in *reason. A no-op without auto, or when ~engine/~device/~dtype are invalid (validate()
+// reports those). Returns "" or an error naming ~window_size (not even the smallest window fits,
+// the free memory cannot be read).
+std::string resolveAutoWindowSize(CarveNodeletConfig& config, std::optional<double> free_bytes,
+                                  std::string* reason);
 
 // map_alignment with "auto" resolved. Call on a validated config.
 carve::stream::MapAlignment resolvedMapAlignment(const CarveNodeletConfig& config);

@@ -39,7 +39,8 @@ carve::ImageLayout checkImageMessage(const sensor_msgs::Image& image, carve::Ima
 // order) -> CV_32FC1 metres, NaN invalid (32FC1 <= 0, NaN or inf; 16-bit 0). Same checks as toRgb.
 cv::Mat toDepthMetres(const sensor_msgs::Image& image);
 
-// CV_32FC1 -> 32FC1 image with the given header (NaN stays NaN: REP 118 invalid). Throws
+// CV_32FC1 -> 32FC1 image with the given header (NaN stays NaN: REP 118 invalid), built in place
+// with one copy of the pixels (byte for byte cv_bridge::CvImage::toImageMsg's message). Throws
 // carve::Error for another type.
 sensor_msgs::ImagePtr toFloatImage(const cv::Mat& image, const std_msgs::Header& header);
 
@@ -62,7 +63,8 @@ carve::geometry::PinholeCamera fromCameraInfo(const sensor_msgs::CameraInfo& inf
 // Organised XYZRGB cloud in the camera optical frame from depth + camera: x,y,z float32 at
 // 0/4/8, rgb at 16 (PCL XYZRGB layout), confidence float32 at 20, point_step 32. Pixels with
 // invalid depth are NaN points (is_dense = false). rgb may be empty (white) or any size (it is
-// sampled at the depth pixel's position). confidence may be empty.
+// sampled at the depth pixel's position). confidence may be empty. The maths is
+// geometry::PixelRays (one table per call); the data is written once, with no zero fill.
 sensor_msgs::PointCloud2Ptr toOrganisedCloud(const cv::Mat& depth_m, const cv::Mat& rgb,
                                              const cv::Mat& confidence,
                                              const carve::geometry::PinholeCamera& camera,

@@ -51,6 +51,8 @@ class HealthMonitor {
   void noteLoopSkipped(std::uint64_t keyframes);
   // An exception from the loop closer (that window went out uncorrected by it).
   void noteLoopError(const std::string& what);
+  // A re-levelling of the map by this angle.
+  void noteLevel(double angle_deg);
 
   void report(diagnostic_updater::DiagnosticStatusWrapper& status);
 
@@ -86,6 +88,8 @@ class HealthMonitor {
   std::string loop_closure_ = "off", last_loop_reject_, last_loop_error_;
   std::uint64_t loops_accepted_ = 0, loops_rejected_ = 0, loop_errors_ = 0, loop_skipped_ = 0;
   double last_loop_m_ = 0.0, last_loop_deg_ = 0.0, last_loop_optimise_ms_ = 0.0;
+  std::uint64_t levels_ = 0;
+  double last_level_deg_ = 0.0;
 };
 
 }  // namespace carve_ros

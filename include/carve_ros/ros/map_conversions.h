@@ -42,15 +42,17 @@ sensor_msgs::PointCloud2 toCentersCloud(const carve::mapping::OccupiedVoxels& vo
 nav_msgs::OccupancyGrid toOccupancyGrid(const carve::mapping::OccupancyGrid2D& grid,
                                         const std_msgs::Header& header);
 
+// The cloud message's layout, checked field by field before its data is touched
+// (carve::checkPointCloudLayout, 64-bit sizes). Throws carve::Error naming the field.
+carve::PointCloudLayout checkCloudMessage(const sensor_msgs::PointCloud2& cloud);
+
 // An (organised or not) PointCloud2 with float32 x, y, z and optional rgb / rgba (FLOAT32 or
 // UINT32 packed 0x00RRGGBB) and confidence (FLOAT32) fields -> core cloud (non-finite points
 // skipped, every stride-th column, and row when height > 1). The message is checked before its
 // data is read (carve::checkPointCloudLayout: fields within point_step, point_step * width <=
 // row_step, row_step * height <= data size, all in 64 bit); big-endian clouds are swapped.
-// Throws only carve::Error, naming the field, for any bad message or a stride < 1.
-// The cloud message's layout, checked field by field before its data is touched
-// (carve::checkPointCloudLayout, 64-bit sizes). Throws carve::Error naming the field.
-carve::PointCloudLayout checkCloudMessage(const sensor_msgs::PointCloud2& cloud);
+// Read through row pointers, without an allocation or a branch per point. Throws only
+// carve::Error, naming the field, for any bad message or a stride < 1.
 carve::mapping::PointCloud fromOrganisedCloud(const sensor_msgs::PointCloud2& cloud, int stride);
 
 }  // namespace carve_ros

@@ -13,8 +13,7 @@
 #include <tf2_ros/transform_broadcaster.h>
 
 #include "carve_ros/MapCorrection.h"
-#include "carve_ros/core/geometry/sim3.h"
-#include "carve_ros/core/stream/map_alignment.h"
+#include "carve_ros/core/loop/map_builder.h"
 #include "carve_ros/core/stream/pipeline.h"
 #include "carve_ros/ros/carve_params.h"
 #include "carve_ros/ros/imu_input.h"
@@ -23,26 +22,28 @@ namespace carve_ros {
 
 // Turns the pipeline's window results into messages: depth, confidence, CameraInfo, organised
 // cloud, pose, path, the Window summary and TF (map -> camera, or map -> odom through the
-// robot's tree). Poses are re-expressed in the map frame that ~map_alignment asks for (fixed by
-// the first window of each chain). Every message is stamped with its source image's stamp; a
-// transform is never sent twice with the same stamp. A window that defines the map frame anew
-// (the first of a run, after a reset) is announced on `window` before its frames go out, so a
-// map consumer clears before the new chain's clouds arrive. Runs on the worker thread.
+// robot's tree). Poses come from the core's MapBuilder (the map frame that ~map_alignment asks
+// for, fixed by the first window of each chain, with the loop and re-levelling corrections so
+// far); this class only gives it the robot's odometry and the accelerometer's up. Every message is
+// stamped with its source image's stamp; a transform is never sent twice with the same stamp. A
+// window that defines the map frame anew (the first of a run, after a reset) is announced on
+// `window` before its frames go out, so a map consumer clears before the new chain's clouds arrive.
+// Runs on the worker thread.
 //
-// Loop closure (CarveNodelet ~loop_closure): a closed loop corrects the past through
-// publishCorrection (MapCorrection on map_correction with every keyframe of the segment re-posed,
-// the latched path republished with those poses), and from then on every new pose, path entry and
-// transform follows the loop closer's latest correction (setCorrection). What a TF consumer sees
-// is what a SLAM system's map -> odom correction gives: map -> camera (or map -> odom) jumps once
-// per accepted loop, at the first keyframe published after it, by the correction of the newest
-// keyframe, and is continuous again until the next loop; transforms already sent are never
-// re-sent (TF is not rewritten: a consumer that keeps the past, like the OctoMap, takes the
-// corrected poses from map_correction). The correction's scale moves the camera positions only;
-// the published depth and clouds keep the pipeline's scale.
+// Global corrections (CarveNodelet ~loop_closure, ~relevel): a closed loop or a re-levelling
+// corrects the past through publishCorrection (MapCorrection on map_correction with every
+// keyframe it moved, the latched path republished with those poses), and from then on every new
+// pose, path entry and transform follows the MapBuilder's corrected map frame. What a TF consumer
+// sees is what a SLAM system's map -> odom correction gives: map -> camera (or map -> odom) jumps
+// once per correction, at the first keyframe published after it, and is continuous again until
+// the next; transforms already sent are never re-sent (TF is not rewritten: a consumer that keeps
+// the past, like the OctoMap, takes the corrected poses from map_correction). A loop
+// correction's scale moves the camera positions only; depth and clouds keep the pipeline's scale.
 class WindowPublisher {
  public:
-  // `log_name`: the nodelet's name, for its log lines.
-  WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& config, std::string log_name);
+  // `map`: the poses to publish (borrowed, same thread). `log_name`: the nodelet's name.
+  WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& config,
+                  carve::loop::MapBuilder& map, std::string log_name);
 
   // Needed for map -> odom (the robot's odom -> camera at each stamp).
   void setTfBuffer(std::shared_ptr<tf2_ros::Buffer> buffer) { tf_buffer_ = std::move(buffer); }
@@ -51,23 +52,16 @@ class WindowPublisher {
   // Returns the wall time spent converting and publishing, in ms.
   double publish(const carve::stream::WindowResult& window,
                  const carve::stream::ScaleEstimate& scale);
-  // Clears the path (and publishes it empty), the map anchor, the TF stamp memory and the
-  // correction.
+  // Clears the path (and publishes it empty) and the TF stamp memory (the caller resets the
+  // MapBuilder).
   void reset();
 
-  // The correction S_W'_W (pipeline chain frame W to its corrected W') applied to the poses of
-  // every later window before they are published (identity until a loop closes).
-  void setCorrection(const carve::geometry::Sim3& S_corrected_chain) {
-    correction_ = S_corrected_chain;
-  }
   // A global correction: `correction` comes with its kind and statistics; this fills its header
-  // (now, the map frame), its keyframe stamps and their poses (`T_W_C_by_stamp`: image stamp ->
-  // corrected pose in the chain frame, re-expressed map <- camera optical), publishes it and
-  // republishes the path with the corrected poses of the entries it holds. Returns how many path
-  // poses were replaced.
-  std::size_t publishCorrection(
-      carve_ros::MapCorrection correction,
-      const std::vector<std::pair<std::int64_t, Eigen::Isometry3d>>& T_W_C_by_stamp);
+  // (now, the map frame), its keyframe stamps and their corrected map <- camera optical poses,
+  // publishes it and republishes the path with the corrected poses of the entries it holds.
+  // Returns how many path poses were replaced.
+  std::size_t publishCorrection(carve_ros::MapCorrection correction,
+                                const std::vector<carve::loop::MapKeyframe>& keyframes);
 
  private:
   // Fixes the map frame on a chain's first window; returns where its up came from.
@@ -85,10 +79,9 @@ class WindowPublisher {
   tf2_ros::TransformBroadcaster tf_broadcaster_;
   std::shared_ptr<tf2_ros::Buffer> tf_buffer_;
   ImuInput* imu_ = nullptr;
-  carve::stream::MapAnchor anchor_;
+  carve::loop::MapBuilder& map_;
   nav_msgs::Path path_;
   ros::Time last_tf_stamp_;
-  carve::geometry::Sim3 correction_;  // S_W'_W for poses not corrected by the loop closer yet
 };
 
 }  // namespace carve_ros

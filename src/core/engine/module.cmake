@@ -27,6 +27,11 @@ if(_tests)
   if(TARGET carve_engine_test)
     target_compile_definitions(carve_engine_test PRIVATE CARVE_INFER_BINARY="$<TARGET_FILE:carve_infer>")
     add_dependencies(carve_engine_test carve_infer)
+    # point_head_switch_test also runs the streaming layer without points; carve_stream comes
+    # later in the module order (and a local build may leave it out): resolved at generate time.
+    target_link_libraries(carve_engine_test PRIVATE $<TARGET_NAME_IF_EXISTS:carve_stream>)
+    target_compile_definitions(carve_engine_test
+                               PRIVATE $<$<TARGET_EXISTS:carve_stream>:CARVE_ENGINE_TEST_WITH_STREAM>)
   endif()
 endif()
 

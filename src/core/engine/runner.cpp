@@ -28,7 +28,11 @@ Runner::Runner(const RunnerConfig& config) : TensorRunner(config) {
 
 WindowPrediction Runner::run(const std::vector<cv::Mat>& rgb) {
   const std::vector<PreprocessedImage> images = preprocessImages(rgb, preprocess_);
-  const RunnerOutput out = runTensors(imagesToTensor(images));
+  // The images stay where they are (frame.rgb below is the preprocessed input already) and
+  // nothing here reads unprojected points.
+  const RunnerOutput out =
+      runTensors(imagesToTensor(images), DerivedOutputs{/*images=*/false,
+                                                        /*unprojected_points=*/false});
   WindowPrediction prediction;
   prediction.engine_name = engineName();
   prediction.inference_ms = out.inference_ms;
@@ -41,8 +45,10 @@ WindowPrediction Runner::run(const std::vector<cv::Mat>& rgb) {
     FramePrediction frame;
     frame.depth = toMat(out.depth[i].squeeze(-1), 1);
     frame.depth_conf = toMat(out.depth_conf[i], 1);
-    frame.world_points = toMat(out.world_points[i], 3);
-    frame.world_points_conf = toMat(out.world_points_conf[i], 1);
+    if (out.world_points.defined()) {  // else the point head is off: left empty
+      frame.world_points = toMat(out.world_points[i], 3);
+      frame.world_points_conf = toMat(out.world_points_conf[i], 1);
+    }
     const at::Tensor extrinsic_i = extrinsic[i];
     const auto e = extrinsic_i.accessor<double, 2>();
     for (int r = 0; r < 3; ++r) {

@@ -28,15 +28,20 @@ double msSince(std::chrono::steady_clock::time_point start) {
 }  // namespace
 
 std::vector<NamedTensor> RunnerOutput::named() const {
-  return {{"pose_enc", pose_enc},
-          {"depth", depth},
-          {"depth_conf", depth_conf},
-          {"world_points", world_points},
-          {"world_points_conf", world_points_conf},
-          {"extrinsic", extrinsic},
-          {"intrinsic", intrinsic},
-          {"unprojected_points", unprojected_points},
-          {"images", images}};
+  std::vector<NamedTensor> all = {{"pose_enc", pose_enc},
+                                  {"depth", depth},
+                                  {"depth_conf", depth_conf},
+                                  {"world_points", world_points},
+                                  {"world_points_conf", world_points_conf},
+                                  {"extrinsic", extrinsic},
+                                  {"intrinsic", intrinsic},
+                                  {"unprojected_points", unprojected_points},
+                                  {"images", images}};
+  std::vector<NamedTensor> defined;
+  for (NamedTensor& t : all) {
+    if (t.tensor.defined()) defined.push_back(std::move(t));
+  }
+  return defined;
 }
 
 struct TensorRunner::Impl {
@@ -85,13 +90,14 @@ TensorRunner::TensorRunner(const RunnerConfig& config) : impl_(std::make_unique<
       config.key_mapping.empty() ? KeyMapping{} : KeyMapping::fromJsonFile(config.key_mapping);
   impl.load_summary = loadWeights(*impl.model, file, mapping).summary();
   impl.model->setBackboneDtype(dtype);
+  impl.model->setPointHeadEnabled(config.point_head);
   impl.model->setCancelToken(&impl.cancel);
   CARVE_LOG(kInfo) << "engine " << engineName() << " on " << impl.device.str() << " ("
                    << config.dtype << ", " << threads() << " threads"
                    << (config.threads > 0 ? "" : " as the process had them")
                    << (config.tune_allocator ? ", tuned allocator" : "")
-                   << "): " << impl.load_summary << " from " << config.weights << " in "
-                   << msSince(start) << " ms";
+                   << (config.point_head ? "" : ", point head off") << "): " << impl.load_summary
+                   << " from " << config.weights << " in " << msSince(start) << " ms";
 }
 
 TensorRunner::TensorRunner(TensorRunner&&) noexcept = default;
@@ -107,7 +113,7 @@ void TensorRunner::cancel() { impl_->cancel.cancel(); }
 void TensorRunner::clearCancel() { impl_->cancel.clear(); }
 CancelToken& TensorRunner::cancelToken() { return impl_->cancel; }
 
-RunnerOutput TensorRunner::runTensors(const at::Tensor& images) {
+RunnerOutput TensorRunner::runTensors(const at::Tensor& images, const DerivedOutputs& derived) {
   const int patch = impl_->model_config.patch_size;
   if (images.dim() != 4 || images.size(1) != 3 || images.size(0) < 1 ||
       images.size(2) % patch != 0 || images.size(3) % patch != 0) {
@@ -118,20 +124,26 @@ RunnerOutput TensorRunner::runTensors(const at::Tensor& images) {
   c10::InferenceMode guard;
   const auto start = std::chrono::steady_clock::now();
   RunnerOutput out;
-  out.images = images.to(at::kCPU, at::kFloat).contiguous();
+  if (derived.images) out.images = images.to(at::kCPU, at::kFloat).contiguous();
   VggtOutput raw = impl_->model->forward(images.to(impl_->device, at::kFloat));
-  const auto cpu = [](const at::Tensor& t) { return t.to(at::kCPU, at::kFloat).contiguous(); };
+  // No copy where the head's output already is float32 on the CPU and contiguous (it is).
+  const auto cpu = [](const at::Tensor& t) {
+    return t.defined() ? t.to(at::kCPU, at::kFloat).contiguous() : t;
+  };
   out.pose_enc = cpu(raw.pose_enc);
   out.depth = cpu(raw.depth);
   out.depth_conf = cpu(raw.depth_conf);
   out.world_points = cpu(raw.world_points);
   out.world_points_conf = cpu(raw.world_points_conf);
+  raw = VggtOutput();  // the aggregator's kept layers: the biggest tensors of the forward
   const int h = static_cast<int>(out.depth.size(1));
   const int w = static_cast<int>(out.depth.size(2));
   const DecodedCameras cameras = decodePoseEncoding(out.pose_enc, h, w);
   out.extrinsic = cameras.extrinsic;
   out.intrinsic = cameras.intrinsic;
-  out.unprojected_points = unprojectDepth(out.depth, out.extrinsic, out.intrinsic);
+  if (derived.unprojected_points) {
+    out.unprojected_points = unprojectDepth(out.depth, out.extrinsic, out.intrinsic);
+  }
   out.inference_ms = msSince(start);
   return out;
 }

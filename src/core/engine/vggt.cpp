@@ -54,9 +54,11 @@ VggtOutput VggtImpl::forward(const torch::Tensor& images, const torch::Tensor& i
   auto [depth, depth_conf] = depth_head->forward(out.tokens, height, width, out_h, out_w);
   out.depth = depth;
   out.depth_conf = depth_conf;
-  auto [points, points_conf] = point_head->forward(out.tokens, height, width, out_h, out_w);
-  out.world_points = points;
-  out.world_points_conf = points_conf;
+  if (point_head_enabled_) {
+    auto [points, points_conf] = point_head->forward(out.tokens, height, width, out_h, out_w);
+    out.world_points = points;
+    out.world_points_conf = points_conf;
+  }
   return out;
 }
 

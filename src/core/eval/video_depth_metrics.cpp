@@ -212,4 +212,17 @@ DepthFolderResult evaluateDepthFolders(const std::filesystem::path& gt_dir,
   return result;
 }
 
+cv::Mat subsampleDepth(const cv::Mat& depth, int stride) {
+  if (depth.type() != CV_32FC1 || stride < 1) {
+    throw Error("subsampleDepth: expected a CV_32FC1 depth map and a stride >= 1");
+  }
+  cv::Mat out((depth.rows + stride - 1) / stride, (depth.cols + stride - 1) / stride, CV_32FC1);
+  for (int v = 0; v < out.rows; ++v) {
+    const float* in = depth.ptr<float>(v * stride);
+    float* o = out.ptr<float>(v);
+    for (int u = 0; u < out.cols; ++u) o[u] = in[u * stride];
+  }
+  return out;
+}
+
 }  // namespace carve::eval

@@ -43,6 +43,7 @@ cv::Mat unprojectDepth(const cv::Mat& depth, const PinholeCamera& camera,
   cv::Mat points(depth.size(), CV_32FC3);
   const Eigen::Matrix3d R = T_W_C.linear();
   const Eigen::Vector3d t = T_W_C.translation();
+  const PixelRays rays(camera);
   for (int v = 0; v < depth.rows; ++v) {
     const float* d = depth.ptr<float>(v);
     cv::Vec3f* out = points.ptr<cv::Vec3f>(v);
@@ -51,7 +52,7 @@ cv::Mat unprojectDepth(const cv::Mat& depth, const PinholeCamera& camera,
         out[u] = cv::Vec3f(nan, nan, nan);
         continue;
       }
-      const Eigen::Vector3d p = R * unprojectPixel(camera, u, v, d[u]) + t;
+      const Eigen::Vector3d p = R * rays.point(u, v, d[u]) + t;
       out[u] = cv::Vec3f(static_cast<float>(p.x()), static_cast<float>(p.y()),
                          static_cast<float>(p.z()));
     }

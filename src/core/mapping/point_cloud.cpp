@@ -1,10 +1,9 @@
 #include "carve_ros/core/mapping/point_cloud.h"
 
-#include <cmath>
-#include <limits>
 #include <sstream>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/geometry/unprojection.h"
 
 namespace carve::mapping {
 
@@ -56,28 +55,19 @@ PointCloud depthToPointCloud(const cv::Mat& depth, const geometry::PinholeCamera
   }
   if (stride_px < 1) throw Error("depthToPointCloud: stride_px must be >= 1");
   PointCloud cloud;
-  cloud.reserve(static_cast<std::size_t>(depth.rows / stride_px + 1) *
-                (depth.cols / stride_px + 1));
-  const bool millimetres = depth.type() == CV_16UC1;
-  for (int v = 0; v < depth.rows; v += stride_px) {
-    for (int u = 0; u < depth.cols; u += stride_px) {
-      float z_m = 0.0f;
-      if (millimetres) {
-        const std::uint16_t raw = depth.at<std::uint16_t>(v, u);
-        if (raw == 0 || raw == std::numeric_limits<std::uint16_t>::max()) continue;
-        z_m = 0.001f * raw;
-      } else {
-        z_m = depth.at<float>(v, u);
-        if (!std::isfinite(z_m) || z_m <= 0.0f) continue;
-      }
-      cloud.points.emplace_back(static_cast<float>((u - camera.cx) / camera.fx) * z_m,
-                                static_cast<float>((v - camera.cy) / camera.fy) * z_m, z_m);
-      if (!rgb.empty()) {
-        const cv::Vec3b& c = rgb.at<cv::Vec3b>(v, u);
-        cloud.colors.push_back({c[0], c[1], c[2]});
-      }
+  const std::size_t cells =
+      static_cast<std::size_t>(depth.rows / stride_px + 1) * (depth.cols / stride_px + 1);
+  cloud.points.reserve(cells);
+  if (!rgb.empty()) cloud.colors.reserve(cells);
+  const geometry::PixelRays rays(camera, depth.cols, depth.rows);
+  geometry::forEachValidPixel(depth, stride_px, [&](int u, int v, float z_m) {
+    cloud.points.emplace_back(static_cast<float>(rays.x[u]) * z_m,
+                              static_cast<float>(rays.y[v]) * z_m, z_m);
+    if (!rgb.empty()) {
+      const cv::Vec3b& c = rgb.ptr<cv::Vec3b>(v)[u];
+      cloud.colors.push_back({c[0], c[1], c[2]});
     }
-  }
+  });
   return cloud;
 }
 

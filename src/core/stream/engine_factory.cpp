@@ -80,6 +80,7 @@ std::unique_ptr<WindowEngine> makeWindowEngine(const EngineSpec& spec) {
   config.device = spec.device;
   config.dtype = spec.dtype;
   config.mode = spec.mode;
+  config.point_head = spec.point_head;
   config.threads = spec.threads;
   config.tune_allocator = spec.tune_allocator;
   const std::string invalid = config.validate();

@@ -12,6 +12,7 @@
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/engine/preprocess.h"
 #include "carve_ros/core/geometry/rotation.h"
+#include "carve_ros/core/geometry/unprojection.h"
 
 namespace carve::stream {
 namespace {
@@ -372,17 +373,12 @@ NetworkDepth resampleDepth(const Frame& frame, const GroundTruthEngine::Config& 
 // mean is the window's normalisation, as VGGT normalises its training targets.
 void accumulatePointDistances(const NetworkDepth& clean, const Eigen::Isometry3d& T_L_C,
                               double* sum, std::size_t* count) {
-  const geometry::PinholeCamera& cam = clean.camera_gt;
-  const Eigen::Matrix3d R = T_L_C.linear();
-  const Eigen::Vector3d t = T_L_C.translation();
   for (int v = 0; v < clean.depth.rows; ++v) {
     const float* row = clean.depth.ptr<float>(v);
-    const double ry = (v - cam.cy) / cam.fy;
     for (int u = 0; u < clean.depth.cols; ++u) {
       const float d = row[u];
       if (!(d > 0.0f)) continue;
-      const Eigen::Vector3d p_C(d * (u - cam.cx) / cam.fx, d * ry, d);
-      *sum += (R * p_C + t).norm();
+      *sum += (T_L_C * geometry::unprojectPixel(clean.camera_gt, u, v, d)).norm();
       ++*count;
     }
   }
@@ -437,22 +433,23 @@ void applyPatches(const PatchLabels& labels, const GroundTruthEngine::Config& co
 
 // The median of the window's known (corrupted) depths, 1 when there is none: what unknown
 // depth reports (the network always answers; its confidence says how little that is worth).
-float medianKnownDepth(const std::vector<NetworkDepth>& maps) {
+float medianKnownDepth(const std::vector<NetworkDepth>& maps, std::vector<float>* buffer) {
   std::size_t pixels = 0;
   for (const auto& m : maps) pixels += m.depth.total();
-  std::vector<float> known;
-  known.reserve(pixels);
+  std::vector<float>& known = *buffer;
+  known.resize(pixels);
+  std::size_t n = 0;
   for (const auto& m : maps) {
     for (int v = 0; v < m.depth.rows; ++v) {
       const float* row = m.depth.ptr<float>(v);
       for (int u = 0; u < m.depth.cols; ++u) {
-        if (row[u] > 0.0f) known.push_back(row[u]);
+        if (row[u] > 0.0f) known[n++] = row[u];
       }
     }
   }
-  if (known.empty()) return 1.0f;
-  std::nth_element(known.begin(), known.begin() + known.size() / 2, known.end());
-  return known[known.size() / 2];
+  if (n == 0) return 1.0f;
+  std::nth_element(known.begin(), known.begin() + n / 2, known.begin() + n);
+  return known[n / 2];
 }
 
 // The window's random Sim(3): log-uniform scale, uniform axis and angle, uniform translation
@@ -496,22 +493,14 @@ engine::FramePrediction toPrediction(NetworkDepth&& map, const Eigen::Isometry3d
   out.T_C_W = geometry::cameraFromWorldFromPose(T_out_C);
   out.depth = map.depth;
   map.depth.release();
-  out.world_points.create(H, W, CV_32FC3);
-  const Eigen::Matrix3d R = T_out_C.linear();
-  const Eigen::Vector3d t = T_out_C.translation();
   for (int v = 0; v < H; ++v) {
     float* depth_row = out.depth.ptr<float>(v);
-    cv::Vec3f* point_row = out.world_points.ptr<cv::Vec3f>(v);
-    const double ry = (v - out.camera.cy) / out.camera.fy;
     for (int u = 0; u < W; ++u) {
       float& d = depth_row[u];
       d = (d > 0.0f ? d : fill) * depth_scale;
-      const Eigen::Vector3d p_C(d * (u - out.camera.cx) / out.camera.fx, d * ry, d);
-      const Eigen::Vector3d p = R * p_C + t;
-      point_row[u] = cv::Vec3f(static_cast<float>(p.x()), static_cast<float>(p.y()),
-                               static_cast<float>(p.z()));
     }
   }
+  out.world_points = geometry::unprojectDepth(out.depth, out.camera, T_out_C);
   out.depth_conf = map.conf;
   out.world_points_conf = map.conf;
   return out;
@@ -550,7 +539,7 @@ engine::WindowPrediction GroundTruthEngine::predict(const std::vector<Frame>& fr
   }
   if (distance_count == 0) throw Error("groundtruth engine: no valid depth in the window");
   const double norm_m = distance_sum / distance_count;
-  const float fill = medianKnownDepth(maps);
+  const float fill = medianKnownDepth(maps, &known_depths_);
 
   geometry::Sim3 S_norm;
   S_norm.scale = 1.0 / norm_m;

@@ -11,7 +11,6 @@
 #include "carve_ros/core/geometry/robust_sim3.h"
 #include "carve_ros/core/geometry/rotation.h"
 #include "carve_ros/core/geometry/unprojection.h"
-#include "carve_ros/core/geometry/weighted_median.h"
 
 namespace carve::stream {
 
@@ -32,6 +31,7 @@ std::string alignMethodName(AlignMethod method) { return enumName(alignMethodNam
 std::string WindowAlignerConfig::validate() const {
   std::ostringstream why;
   if (irls_iterations < 1) why << "irls_iterations must be >= 1, got " << irls_iterations << "; ";
+  if (irls_sample < 0) why << "irls_sample must be >= 0, got " << irls_sample << "; ";
   if (!(loss_scale_k > 0.0)) why << "loss_scale_k must be > 0, got " << loss_scale_k << "; ";
   if (!(min_relative_confidence >= 0.0)) {
     why << "min_relative_confidence must be >= 0, got " << min_relative_confidence << "; ";
@@ -60,9 +60,45 @@ std::string WindowAlignerConfig::validate() const {
 
 namespace {
 
-double medianConfidence(const cv::Mat& conf, const cv::Mat& depth, int stride) {
-  std::vector<double> values;
-  values.reserve(static_cast<std::size_t>(conf.total() / (stride * stride) + 1));
+struct RatioItem {
+  double ratio;
+  double weight;
+  int index;
+};
+
+}  // namespace
+
+// Column i of src / dst and entry i of the other arrays describe one pixel of a shared frame.
+// Sized to the window's correspondences; their capacity stays from window to window.
+struct WindowAlignerWorkspace {
+  std::vector<double> src;  // 3 x n column-major: window frame
+  std::vector<double> dst;  // 3 x n column-major: global frame
+  std::vector<double> weight;
+  std::vector<double> ratio;  // global depth / window depth
+  std::vector<double> depth_global;
+  std::vector<double> scratch;   // medians
+  std::vector<RatioItem> order;  // SortedRatios
+  std::vector<char> inlier;
+  geometry::RobustSim3Workspace fit[2];  // the first fit and the refit
+};
+
+namespace {
+
+// geometry::median's value (the mean of the two middle ones for an even count; NaN when
+// empty) of values it may reorder.
+double medianInPlace(std::vector<double>& values) {
+  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
+  const std::size_t mid = values.size() / 2;
+  std::nth_element(values.begin(), values.begin() + mid, values.end());
+  const double upper = values[mid];
+  if (values.size() % 2 == 1) return upper;
+  return 0.5 * (upper + *std::max_element(values.begin(), values.begin() + mid));
+}
+
+double medianConfidence(const cv::Mat& conf, const cv::Mat& depth, int stride,
+                        std::vector<double>* scratch) {
+  std::vector<double>& values = *scratch;
+  values.clear();
   for (int v = 0; v < conf.rows; v += stride) {
     const float* c = conf.ptr<float>(v);
     const float* d = depth.ptr<float>(v);
@@ -70,16 +106,14 @@ double medianConfidence(const cv::Mat& conf, const cv::Mat& depth, int stride) {
       if (geometry::validDepth(d[u]) && std::isfinite(c[u])) values.push_back(c[u]);
     }
   }
-  return geometry::median(std::move(values));
+  return medianInPlace(values);
 }
 
-// Column i of src / dst and entry i of the vectors describe one pixel of a shared frame.
+// Views of the workspace's correspondences.
 struct Correspondences {
-  Eigen::Matrix3Xd src;  // window frame
-  Eigen::Matrix3Xd dst;  // global frame
-  Eigen::VectorXd weight;
-  std::vector<double> ratio;  // global depth / window depth
-  std::vector<double> depth_global;
+  Eigen::Map<const Eigen::Matrix3Xd> src;
+  Eigen::Map<const Eigen::Matrix3Xd> dst;
+  Eigen::Map<const Eigen::VectorXd> weight;
   Eigen::Index size() const { return src.cols(); }
 };
 
@@ -123,62 +157,70 @@ void forEachCorrespondence(const AnchorFrame& a, const engine::FramePrediction& 
 
 Correspondences collect(const std::vector<AnchorFrame>& anchors,
                         const std::vector<engine::FramePrediction>& shared,
-                        const WindowAlignerConfig& config) {
+                        const WindowAlignerConfig& config, WindowAlignerWorkspace* ws) {
   const int stride = config.pixel_stride;
-  // Counted first, then written in place: each array is allocated once at its final size.
+  // Counted first, then written in place at the final size.
   std::vector<std::pair<double, double>> min_conf(anchors.size());
   Eigen::Index count = 0;
   for (std::size_t j = 0; j < anchors.size(); ++j) {
     const AnchorFrame& a = anchors[j];
     const engine::FramePrediction& p = shared[j];
     checkFrame(a, p, j);
-    min_conf[j] = {
-        config.min_relative_confidence * medianConfidence(a.confidence, a.depth, stride),
-        config.min_relative_confidence * medianConfidence(p.depth_conf, p.depth, stride)};
+    min_conf[j] = {config.min_relative_confidence *
+                       medianConfidence(a.confidence, a.depth, stride, &ws->scratch),
+                   config.min_relative_confidence *
+                       medianConfidence(p.depth_conf, p.depth, stride, &ws->scratch)};
     forEachCorrespondence(a, p, stride, min_conf[j].first, min_conf[j].second,
                           [&](int, int, float, float, float, float) { ++count; });
   }
-  Correspondences c;
-  c.src.resize(3, count);
-  c.dst.resize(3, count);
-  c.weight.resize(count);
-  c.ratio.resize(count);
-  c.depth_global.resize(count);
-  Eigen::Index n = 0;
+  const auto size = static_cast<std::size_t>(count);
+  ws->src.resize(3 * size);
+  ws->dst.resize(3 * size);
+  ws->weight.resize(size);
+  ws->ratio.resize(size);
+  ws->depth_global.resize(size);
+  double* src = ws->src.data();
+  double* dst = ws->dst.data();
+  std::size_t n = 0;
   for (std::size_t j = 0; j < anchors.size(); ++j) {
     const AnchorFrame& a = anchors[j];
     const Eigen::Isometry3d T_L_C = geometry::poseFromCameraFromWorld(shared[j].T_C_W);
-    forEachCorrespondence(a, shared[j], stride, min_conf[j].first, min_conf[j].second,
-                          [&](int u, int v, float da, float dp, float ca, float cp) {
-                            // The same ray (the anchor's intrinsics) for both windows: each
-                            // window's own FoV estimate differs by a few percent, which would
-                            // otherwise bend the scale.
-                            const Eigen::Vector3d ray = a.camera.ray(u, v);
-                            c.dst.col(n) = a.T_W_C * (static_cast<double>(da) * ray);
-                            c.src.col(n) = T_L_C * (static_cast<double>(dp) * ray);
-                            c.weight[n] = std::sqrt(static_cast<double>(ca) * cp);
-                            c.ratio[n] = static_cast<double>(da) / dp;
-                            c.depth_global[n] = da;
-                            ++n;
-                          });
+    forEachCorrespondence(
+        a, shared[j], stride, min_conf[j].first, min_conf[j].second,
+        [&](int u, int v, float da, float dp, float ca, float cp) {
+          // The same ray (the anchor's intrinsics) for both windows: each
+          // window's own FoV estimate differs by a few percent, which would
+          // otherwise bend the scale.
+          const Eigen::Vector3d ray = a.camera.ray(u, v);
+          Eigen::Map<Eigen::Vector3d>(dst + 3 * n) = a.T_W_C * (static_cast<double>(da) * ray);
+          Eigen::Map<Eigen::Vector3d>(src + 3 * n) = T_L_C * (static_cast<double>(dp) * ray);
+          ws->weight[n] = std::sqrt(static_cast<double>(ca) * cp);
+          ws->ratio[n] = static_cast<double>(da) / dp;
+          ws->depth_global[n] = da;
+          ++n;
+        });
   }
-  return c;
+  return Correspondences{Eigen::Map<const Eigen::Matrix3Xd>(src, 3, count),
+                         Eigen::Map<const Eigen::Matrix3Xd>(dst, 3, count),
+                         Eigen::Map<const Eigen::VectorXd>(ws->weight.data(), count)};
 }
 
 // The depth ratios with their weights, sorted once for the two weighted medians of
 // kMedianScalePoints. Same order and sums as geometry::weightedMedian (items sorted by
 // (value, weight), the total summed in input order), so the results are the same. Sorts
-// indices, not copies: a window has ~50k correspondences.
+// (ratio, weight, index) items in one array: a window has ~50k correspondences.
 class SortedRatios {
  public:
-  SortedRatios(const std::vector<double>& ratio, const Eigen::VectorXd& weight)
-      : ratio_(ratio), weight_(weight) {
-    order_.reserve(ratio.size());
+  // items: a buffer it fills.
+  SortedRatios(const std::vector<double>& ratio, const std::vector<double>& weight,
+               std::vector<RatioItem>* items)
+      : ratio_(ratio), weight_(weight), items_(*items) {
+    items_.clear();
     for (std::size_t i = 0; i < ratio.size(); ++i) {
-      if (used(i)) order_.push_back(static_cast<int>(i));
+      if (used(i)) items_.push_back({ratio[i], weight[i], static_cast<int>(i)});
     }
-    std::sort(order_.begin(), order_.end(), [&](int a, int b) {
-      return ratio_[a] < ratio_[b] || (ratio_[a] == ratio_[b] && weight_[a] < weight_[b]);
+    std::sort(items_.begin(), items_.end(), [](const RatioItem& a, const RatioItem& b) {
+      return a.ratio < b.ratio || (a.ratio == b.ratio && a.weight < b.weight);
     });
   }
 
@@ -187,33 +229,31 @@ class SortedRatios {
     const auto kept = [&](std::size_t i) { return keep.empty() || keep[i]; };
     double total = 0.0;
     for (std::size_t i = 0; i < ratio_.size(); ++i) {
-      if (kept(i) && used(i)) total += weight_[static_cast<Eigen::Index>(i)];
+      if (kept(i) && used(i)) total += weight_[i];
     }
     const double half = 0.5 * total;
     double acc = 0.0;
-    int last = -1;
-    for (const int i : order_) {
-      if (!kept(i)) continue;
+    const RatioItem* last = nullptr;
+    for (const RatioItem& item : items_) {
+      if (!kept(item.index)) continue;
       // Exactly half the weight below: every point between this and the next minimises.
-      if (last >= 0 && std::abs(acc - half) <= 1e-12 * total) {
-        return 0.5 * (ratio_[last] + ratio_[i]);
-      }
-      if (last >= 0 && acc > half) return ratio_[last];
-      acc += weight_[i];
-      last = i;
+      if (last && std::abs(acc - half) <= 1e-12 * total) return 0.5 * (last->ratio + item.ratio);
+      if (last && acc > half) return last->ratio;
+      acc += item.weight;
+      last = &item;
     }
-    return last >= 0 ? ratio_[last] : std::numeric_limits<double>::quiet_NaN();
+    return last ? last->ratio : std::numeric_limits<double>::quiet_NaN();
   }
 
  private:
   // The inputs geometry::weightedMedian keeps.
   bool used(std::size_t i) const {
-    const double w = weight_[static_cast<Eigen::Index>(i)];
+    const double w = weight_[i];
     return w > 0.0 && std::isfinite(w) && std::isfinite(ratio_[i]);
   }
   const std::vector<double>& ratio_;
-  const Eigen::VectorXd& weight_;
-  std::vector<int> order_;  // used inputs sorted by (ratio, weight)
+  const std::vector<double>& weight_;
+  std::vector<RatioItem>& items_;  // used inputs sorted by (ratio, weight)
 };
 
 // S_W_L from the shared frames' poses under a given scale: per frame R = R_W_C R_L_C^T,
@@ -238,40 +278,26 @@ geometry::Sim3 fromPoses(const std::vector<AnchorFrame>& anchors,
   return S;
 }
 
-// Residual statistics of a transform that is kept as it is.
-geometry::RobustSim3Result scoreOnly(const Eigen::Matrix3Xd& src, const Eigen::Matrix3Xd& dst,
-                                     const Eigen::VectorXd& prior, const geometry::Sim3& S,
-                                     double inlier_k) {
-  geometry::RobustSim3Result fit;
-  fit.ok = true;
-  fit.transform = S;
-  const Eigen::Index n = src.cols();
-  fit.residuals.resize(n);
-  std::vector<double> r;
-  r.reserve(n);
-  for (Eigen::Index i = 0; i < n; ++i) {
-    fit.residuals[i] = (dst.col(i) - S.apply(src.col(i))).norm();
-    if (prior[i] > 0.0) r.push_back(fit.residuals[i]);
+// The residuals of a transform that is kept as it is.
+void scoreOnly(const Correspondences& c, const geometry::Sim3& S, std::vector<double>* residuals) {
+  residuals->resize(static_cast<std::size_t>(c.size()));
+  for (Eigen::Index i = 0; i < c.size(); ++i) {
+    (*residuals)[i] = (c.dst.col(i) - S.apply(c.src.col(i))).norm();
   }
-  fit.sigma = std::max(1.4826 * geometry::median(std::move(r)), 1e-300);
-  double sum_sq = 0.0;
-  for (Eigen::Index i = 0; i < n; ++i) {
-    if (prior[i] > 0.0 && fit.residuals[i] <= inlier_k * fit.sigma) {
-      ++fit.inliers;
-      sum_sq += fit.residuals[i] * fit.residuals[i];
-    }
-  }
-  fit.inlier_rms = fit.inliers > 0 ? std::sqrt(sum_sq / fit.inliers) : 0.0;
-  return fit;
 }
 
 }  // namespace
 
-WindowAligner::WindowAligner(const Config& config) : config_(config) {
+WindowAligner::WindowAligner(const Config& config)
+    : config_(config), workspace_(std::make_unique<WindowAlignerWorkspace>()) {
   if (const std::string err = config_.validate(); !err.empty()) {
     throw Error("WindowAlignerConfig: " + err);
   }
 }
+
+WindowAligner::WindowAligner(const WindowAligner& other) : WindowAligner(other.config_) {}
+
+WindowAligner::~WindowAligner() = default;
 
 AlignmentReport WindowAligner::align(const std::vector<AnchorFrame>& anchors,
                                      const std::vector<engine::FramePrediction>& shared,
@@ -289,7 +315,13 @@ AlignmentReport WindowAligner::align(const std::vector<AnchorFrame>& anchors,
     report.reason = "no shared frames";
     return report;
   }
-  const Correspondences c = collect(anchors, shared, config_);
+  // The reused buffers, or fresh ones while another call holds them.
+  std::unique_lock<std::mutex> lock(workspace_mutex_, std::try_to_lock);
+  std::unique_ptr<WindowAlignerWorkspace> own;
+  if (!lock.owns_lock()) own = std::make_unique<WindowAlignerWorkspace>();
+  WindowAlignerWorkspace& ws = own ? *own : *workspace_;
+
+  const Correspondences c = collect(anchors, shared, config_, &ws);
   const int n = static_cast<int>(c.size());
   report.correspondences = n;
   if (n < config_.min_inliers) {
@@ -297,11 +329,13 @@ AlignmentReport WindowAligner::align(const std::vector<AnchorFrame>& anchors,
                     std::to_string(config_.min_inliers);
     return report;
   }
-  const Eigen::Matrix3Xd& src = c.src;
-  const Eigen::Matrix3Xd& dst = c.dst;
-  const Eigen::VectorXd& prior = c.weight;
-  const double median_depth = geometry::median(c.depth_global);
-  const SortedRatios ratios(c.ratio, c.weight);
+  const auto& src = c.src;
+  const auto& dst = c.dst;
+  const auto& prior = c.weight;
+  const std::vector<double>& depth_global = ws.depth_global;
+  ws.scratch.assign(depth_global.begin(), depth_global.end());
+  const double median_depth = medianInPlace(ws.scratch);
+  const SortedRatios ratios(ws.ratio, ws.weight, &ws.order);
   const double s0 = ratios.median({});
   if (!(s0 > 0.0) || !std::isfinite(s0)) {
     report.reason = "no valid depth ratio";
@@ -313,34 +347,41 @@ AlignmentReport WindowAligner::align(const std::vector<AnchorFrame>& anchors,
   robust.loss = config_.loss;
   robust.max_iterations = config_.irls_iterations;
   robust.loss_scale_k = config_.loss_scale_k;
+  robust.iteration_sample = config_.irls_sample;
   geometry::RobustSim3Result fit;
+  // The residuals of fit.transform.
+  const std::vector<double>* residuals = &ws.fit[0].residuals;
   switch (config_.method) {
     case AlignMethod::kMedianScalePoints: {
       robust.mode = geometry::UmeyamaMode::kFixedScale;
-      fit = geometry::robustUmeyama(src, dst, prior, initial, robust);
+      fit = geometry::robustUmeyama(src, dst, prior, initial, robust, &ws.fit[0]);
       if (fit.ok) {
         // Re-take the median ratio over the inliers only, then settle R, t under it.
-        // fit.residuals are those of fit.transform.
-        std::vector<char> inlier(n);
+        ws.inlier.resize(n);
         for (int i = 0; i < n; ++i) {
-          inlier[i] = fit.residuals[i] <= config_.inlier_relative_depth * c.depth_global[i];
+          ws.inlier[i] = (*residuals)[i] <= config_.inlier_relative_depth * depth_global[i];
         }
-        const double s1 = ratios.median(inlier);
+        const double s1 = ratios.median(ws.inlier);
         if (s1 > 0.0 && std::isfinite(s1)) {
           geometry::Sim3 start = fit.transform;
           start.scale = s1;
-          const auto refit = geometry::robustUmeyama(src, dst, prior, start, robust);
-          if (refit.ok) fit = refit;
+          const auto refit = geometry::robustUmeyama(src, dst, prior, start, robust, &ws.fit[1]);
+          if (refit.ok) {
+            fit = refit;
+            residuals = &ws.fit[1].residuals;
+          }
         }
       }
       break;
     }
     case AlignMethod::kMedianScalePoses:
-      fit = scoreOnly(src, dst, prior, initial, robust.inlier_k);
+      fit.ok = true;
+      fit.transform = initial;
+      scoreOnly(c, initial, &ws.fit[0].residuals);
       break;
     case AlignMethod::kSim3UmeyamaIrls:
       robust.mode = geometry::UmeyamaMode::kSim3;
-      fit = geometry::robustUmeyama(src, dst, prior, initial, robust);
+      fit = geometry::robustUmeyama(src, dst, prior, initial, robust, &ws.fit[0]);
       break;
   }
   if (!fit.ok) {
@@ -350,8 +391,8 @@ AlignmentReport WindowAligner::align(const std::vector<AnchorFrame>& anchors,
   report.S_W_L = fit.transform;
   double sum_sq = 0.0;
   for (int i = 0; i < n; ++i) {
-    const double r = fit.residuals[i];  // those of fit.transform
-    if (r <= config_.inlier_relative_depth * c.depth_global[i]) {
+    const double r = (*residuals)[i];
+    if (r <= config_.inlier_relative_depth * depth_global[i]) {
       ++report.inliers;
       sum_sq += r * r;
     }

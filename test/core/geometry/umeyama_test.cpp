@@ -90,25 +90,109 @@ TEST(Umeyama, DegenerateInputsGiveNullopt) {
   EXPECT_FALSE(umeyama(line, line).has_value());
 }
 
+// The one-pass sums about reference points give the two-pass closed form: with references far
+// from the data too, and with the same degenerate cases.
+TEST(Umeyama, FromSumsMatchesTheClosedForm) {
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<double> uni(0.1, 2.0);
+  const Sim3 truth = randomSim3(rng);
+  const int n = 500;
+  const Eigen::Matrix3Xd src = randomCloud(rng, n, 2.0);
+  Eigen::Matrix3Xd dst = applyAll(truth, src);
+  Eigen::VectorXd w(n);
+  std::normal_distribution<double> gauss(0.0, 0.01);
+  for (int i = 0; i < n; ++i) {
+    dst.col(i) += Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+    w[i] = i % 7 == 0 ? 0.0 : uni(rng);
+  }
+  for (const UmeyamaMode mode : {UmeyamaMode::kSim3, UmeyamaMode::kSe3, UmeyamaMode::kFixedScale}) {
+    const auto expected = umeyama(src, dst, w, mode, 0.7);
+    ASSERT_TRUE(expected);
+    for (const double offset : {0.0, 10.0}) {
+      const Eigen::Vector3d c_src = src.rowwise().mean() + Eigen::Vector3d::Constant(offset);
+      const Eigen::Vector3d c_dst = dst.rowwise().mean() - Eigen::Vector3d::Constant(offset);
+      UmeyamaSums sums;
+      for (int i = 0; i < n; ++i) {
+        if (w[i] > 0.0) sums.add(w[i], src.col(i) - c_src, dst.col(i) - c_dst);
+      }
+      const auto got = umeyamaFromSums(sums, c_src, c_dst, mode, 0.7);
+      ASSERT_TRUE(got);
+      EXPECT_NEAR(got->scale, expected->scale, 1e-9 * expected->scale);
+      EXPECT_LT((got->R - expected->R).norm(), 1e-9);
+      EXPECT_LT((got->t - expected->t).norm(), 1e-8 * (1.0 + expected->t.norm()));
+    }
+  }
+  UmeyamaSums two;
+  two.add(1.0, Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(0, 0, 0));
+  two.add(1.0, Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(1, 0, 0));
+  EXPECT_FALSE(umeyamaFromSums(two, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()));
+  UmeyamaSums line;
+  for (int i = 0; i < 5; ++i) {
+    line.add(1.0, Eigen::Vector3d(i, 2.0 * i, -i), Eigen::Vector3d(i, 2.0 * i, -i));
+  }
+  EXPECT_FALSE(umeyamaFromSums(line, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()));
+}
+
+// One workspace through fits of different sizes gives what the plain overload gives, bit for
+// bit, and leaves the residuals and weights of the last fit in it.
+TEST(RobustUmeyama, ReusedWorkspaceGivesThePlainResult) {
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> uni(-10.0, 10.0);
+  RobustSim3Workspace ws;
+  for (const int n : {3000, 500, 4000}) {
+    const Sim3 truth = randomSim3(rng);
+    const Eigen::Matrix3Xd src = randomCloud(rng, n, 2.0);
+    Eigen::Matrix3Xd dst = applyAll(truth, src);
+    for (int i = 0; i < n; i += 4) dst.col(i) = Eigen::Vector3d(uni(rng), uni(rng), uni(rng));
+    const Eigen::VectorXd prior = Eigen::VectorXd::Ones(n);
+    RobustSim3Config config;
+    const auto start = umeyama(src, dst, prior);
+    ASSERT_TRUE(start);
+    const auto plain = robustUmeyama(src, dst, prior, *start, config);
+    const auto reused = robustUmeyama(src, dst, prior, *start, config, &ws);
+    ASSERT_TRUE(plain.ok);
+    EXPECT_EQ(reused.ok, plain.ok);
+    EXPECT_EQ(reused.iterations, plain.iterations);
+    EXPECT_EQ(reused.transform.scale, plain.transform.scale);
+    EXPECT_EQ(reused.transform.R, plain.transform.R);
+    EXPECT_EQ(reused.transform.t, plain.transform.t);
+    EXPECT_EQ(reused.inliers, plain.inliers);
+    EXPECT_EQ(reused.sigma, plain.sigma);
+    ASSERT_EQ(ws.residuals.size(), static_cast<std::size_t>(n));
+    ASSERT_EQ(ws.weights.size(), static_cast<std::size_t>(n));
+    EXPECT_EQ(Eigen::Map<const Eigen::VectorXd>(ws.residuals.data(), n), plain.residuals);
+    EXPECT_EQ(Eigen::Map<const Eigen::VectorXd>(ws.weights.data(), n), plain.weights);
+    EXPECT_NEAR(std::log(plain.transform.scale / truth.scale), 0.0, 1e-6);
+    EXPECT_EQ(reused.residuals.size(), 0);
+  }
+}
+
+// truth(src) with 1 % noise, and every 10 points 3 gross outliers anywhere in a 20 m box.
+Eigen::Matrix3Xd withGrossOutliers(std::mt19937& rng, const Sim3& truth,
+                                   const Eigen::Matrix3Xd& src) {
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  std::uniform_real_distribution<double> uni(-10.0, 10.0);
+  Eigen::Matrix3Xd dst = applyAll(truth, src);
+  for (int i = 0; i < dst.cols(); ++i) {
+    if (i % 10 < 3) {
+      dst.col(i) = truth.apply(Eigen::Vector3d(uni(rng), uni(rng), uni(rng)));
+    } else {
+      dst.col(i) += truth.scale * 0.01 * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+    }
+  }
+  return dst;
+}
+
 // 30% gross outliers whose prior weight (confidence) looks as good as the inliers'.
 class RobustOutliers : public ::testing::TestWithParam<RobustLoss> {};
 
 TEST_P(RobustOutliers, SurvivesThirtyPercentGrossOutliers) {
   std::mt19937 rng(11);
-  std::normal_distribution<double> gauss(0.0, 1.0);
-  std::uniform_real_distribution<double> uni(-10.0, 10.0);
   for (int trial = 0; trial < 5; ++trial) {
     const Sim3 truth = randomSim3(rng);
     const int n = 2000;
     const Eigen::Matrix3Xd src = randomCloud(rng, n, 2.0);
-    Eigen::Matrix3Xd dst = applyAll(truth, src);
-    for (int i = 0; i < n; ++i) {
-      if (i % 10 < 3) {
-        dst.col(i) = truth.apply(Eigen::Vector3d(uni(rng), uni(rng), uni(rng)));
-      } else {
-        dst.col(i) += truth.scale * 0.01 * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
-      }
-    }
+    const Eigen::Matrix3Xd dst = withGrossOutliers(rng, truth, src);
     RobustSim3Config config;
     config.loss = GetParam();
     config.max_iterations = 30;
@@ -124,6 +208,46 @@ TEST_P(RobustOutliers, SurvivesThirtyPercentGrossOutliers) {
     ASSERT_TRUE(plain);
     EXPECT_GT(std::abs(std::log(plain->scale / truth.scale)), 0.05);
   }
+}
+
+// Iterations on a subsample, the last ones on all: as accurate as every iteration on all.
+TEST(RobustUmeyama, SubsampledIterationsMatchTheFullFit) {
+  std::mt19937 rng(23);
+  for (int trial = 0; trial < 3; ++trial) {
+    const Sim3 truth = randomSim3(rng);
+    const int n = 50000;
+    const Eigen::Matrix3Xd src = randomCloud(rng, n, 2.0);
+    const Eigen::Matrix3Xd dst = withGrossOutliers(rng, truth, src);
+    const Eigen::VectorXd prior = Eigen::VectorXd::Ones(n);
+    for (const UmeyamaMode mode : {UmeyamaMode::kSim3, UmeyamaMode::kFixedScale}) {
+      RobustSim3Config config;
+      config.mode = mode;
+      const Sim3 start = mode == UmeyamaMode::kSim3 ? *umeyama(src, dst, prior) : [&] {
+        Sim3 s = *umeyama(src, dst, prior);
+        s.scale = truth.scale * 1.01;
+        return s;
+      }();
+      const auto full = robustUmeyama(src, dst, prior, start, config);
+      config.iteration_sample = 10000;
+      const auto sampled = robustUmeyama(src, dst, prior, start, config);
+      ASSERT_TRUE(full.ok);
+      ASSERT_TRUE(sampled.ok);
+      // The subsample's (until converged), then those on all.
+      EXPECT_LE(sampled.iterations, config.max_iterations + config.full_iterations);
+      EXPECT_NEAR(std::log(sampled.transform.scale / full.transform.scale), 0.0, 1e-4);
+      EXPECT_LT(rotationDistance(sampled.transform.R, full.transform.R), 1e-4);
+      EXPECT_LT((sampled.transform.t - full.transform.t).norm() / truth.scale, 1e-3);
+      EXPECT_LT(rotationDistance(sampled.transform.R, truth.R), 5e-3);
+      EXPECT_NEAR(sampled.inliers, full.inliers, 0.002 * n);
+      EXPECT_NEAR(sampled.sigma, full.sigma, 0.01 * full.sigma);
+    }
+  }
+  RobustSim3Config bad;
+  bad.iteration_sample = -1;
+  EXPECT_FALSE(bad.validate().empty());
+  bad.iteration_sample = 0;
+  bad.full_iterations = 0;
+  EXPECT_FALSE(bad.validate().empty());
 }
 
 INSTANTIATE_TEST_SUITE_P(Redescending, RobustOutliers,

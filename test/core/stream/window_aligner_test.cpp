@@ -102,6 +102,90 @@ INSTANTIATE_TEST_SUITE_P(All, AlignerMethods,
                                            AlignMethod::kSim3UmeyamaIrls),
                          [](const auto& info) { return alignMethodName(info.param); });
 
+// At the network's size (~50k correspondences) the IRLS iterations run on a subsample, the
+// last ones on all: as accurate as all in every iteration, under outliers, noise and FoV error.
+TEST_P(AlignerMethods, SubsampledIrlsAtNetworkSizeMatchesTheFullFit) {
+  SyntheticScene scene(518, 392);
+  std::mt19937 rng(6);
+  WindowAlignerConfig sampled_config;
+  sampled_config.method = GetParam();
+  WindowAlignerConfig full_config = sampled_config;
+  full_config.irls_sample = 0;
+  const WindowAligner sampled(sampled_config);
+  const WindowAligner full(full_config);
+  Corruption c;
+  c.depth_noise = 0.02;
+  c.outlier_fraction = 0.3;
+  c.fov_error = 0.03;
+  for (int trial = 0; trial < 2; ++trial) {
+    geometry::Sim3 S_L_W;
+    const auto pred = scene.window({20, 21, 22, 23}, c, rng, &S_L_W);
+    const auto anchors = exactAnchors(scene, {20, 21, 22, 23});
+    const AlignmentReport a = sampled.align(anchors, pred.frames);
+    const AlignmentReport b = full.align(anchors, pred.frames);
+    ASSERT_TRUE(a.ok) << a.reason;
+    ASSERT_TRUE(b.ok) << b.reason;
+    EXPECT_GT(a.correspondences, 4 * sampled_config.irls_sample);
+    const Errors e = compare(a.S_W_L, S_L_W.inverse(), scene);
+    EXPECT_LT(e.log_scale, 5e-3);
+    EXPECT_LT(e.rot_deg, 0.2);
+    EXPECT_LT(e.trans, 0.02);
+    const Errors d = compare(a.S_W_L, b.S_W_L, scene);
+    EXPECT_LT(d.log_scale, 1e-4);
+    EXPECT_LT(d.rot_deg, 0.01);
+    EXPECT_LT(d.trans, 1e-3);
+    EXPECT_NEAR(a.inlier_fraction, b.inlier_fraction, 0.005);
+  }
+}
+
+void expectSameReport(const AlignmentReport& a, const AlignmentReport& b) {
+  EXPECT_EQ(a.ok, b.ok);
+  EXPECT_EQ(a.reason, b.reason);
+  EXPECT_EQ(a.correspondences, b.correspondences);
+  EXPECT_EQ(a.inliers, b.inliers);
+  EXPECT_EQ(a.S_W_L.scale, b.S_W_L.scale);
+  EXPECT_EQ(a.S_W_L.R, b.S_W_L.R);
+  EXPECT_EQ(a.S_W_L.t, b.S_W_L.t);
+  EXPECT_EQ(a.residual, b.residual);
+  EXPECT_EQ(a.pose_rotation_deg, b.pose_rotation_deg);
+  EXPECT_EQ(a.pose_translation_rel, b.pose_translation_rel);
+}
+
+// The aligner reuses its buffers from window to window: windows of different sizes (more, then
+// fewer, then more correspondences) through one aligner (and a copy of it) give exactly what
+// fresh aligners give.
+TEST_P(AlignerMethods, ReusedBuffersGiveTheFreshResult) {
+  SyntheticScene scene;
+  std::mt19937 rng(8);
+  WindowAlignerConfig config;
+  config.method = GetParam();
+  Corruption c;
+  c.depth_noise = 0.02;
+  c.outlier_fraction = 0.2;
+  struct Case {
+    std::vector<AnchorFrame> anchors;
+    std::vector<engine::FramePrediction> frames;
+  };
+  std::vector<Case> cases;
+  for (const std::vector<int>& ks : std::vector<std::vector<int>>{
+           {20, 21, 22, 23}, {30, 31}, {40, 41, 42, 43, 44}, {50, 51, 52}}) {
+    cases.push_back({exactAnchors(scene, ks), scene.window(ks, c, rng).frames});
+  }
+  const WindowAligner reused(config);
+  std::vector<AlignmentReport> fresh;
+  for (const Case& k : cases) fresh.push_back(WindowAligner(config).align(k.anchors, k.frames));
+  EXPECT_GT(fresh[0].correspondences, fresh[1].correspondences);
+  EXPECT_GT(fresh[2].correspondences, fresh[0].correspondences);
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    SCOPED_TRACE(i);
+    EXPECT_TRUE(fresh[i].ok) << fresh[i].reason;
+    expectSameReport(reused.align(cases[i].anchors, cases[i].frames), fresh[i]);
+  }
+  const WindowAligner copy(reused);
+  expectSameReport(copy.align(cases[1].anchors, cases[1].frames), fresh[1]);
+  expectSameReport(reused.align(cases[0].anchors, cases[0].frames), fresh[0]);
+}
+
 TEST(WindowAligner, PoseNoiseAveragesOverSharedFrames) {
   SyntheticScene scene;
   std::mt19937 rng(9);
@@ -148,6 +232,11 @@ TEST(WindowAligner, RejectsImplausibleWindowsWithAReason) {
 TEST(WindowAligner, ConfigValidationAndNames) {
   WindowAlignerConfig config;
   EXPECT_TRUE(config.validate().empty());
+  {
+    WindowAlignerConfig bad;
+    bad.irls_sample = -1;
+    EXPECT_NE(bad.validate().find("irls_sample"), std::string::npos);
+  }
   config.pixel_stride = 0;
   EXPECT_FALSE(config.validate().empty());
   EXPECT_THROW(WindowAligner{config}, Error);

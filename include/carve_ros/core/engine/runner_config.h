@@ -12,6 +12,14 @@ struct RunnerConfig {
   std::string device = "cpu";  // cpu | cuda | cuda:N (engine_settings.h)
   std::string dtype = "fp32";  // backbone precision: fp32 | bf16 | fp16 (CUDA only); heads fp32
   std::string mode = "crop";   // preprocessing: crop | pad (used by the image facade, runner.h)
+  // Run the point head: world_points / world_points_conf, a second DPT head as costly as the
+  // depth head (VGGT-1B, 2 frames 252x182: 9 % of the FLOPs, 2-4 % of the CPU time). false skips
+  // it and leaves them empty (undefined tensors, empty cv::Mats); depth, confidences and cameras
+  // are bit for bit those of the full forward. The only consumers are the streaming layer's
+  // depth/point consistency check (FrameOutputConfig::use_consistency; without points every
+  // pixel counts as consistent) and calibration's re-expression of the points: a pipeline with
+  // use_consistency false can skip it.
+  bool point_head = true;
   // Process-wide CPU settings, applied when the runner loads (cpu_runtime.h says why they are
   // opt-in): threads > 0 sets LibTorch's and OpenBLAS's thread counts, 0 leaves the process's;
   // tune_allocator keeps freed memory in glibc's heap (faster forwards, never returned).

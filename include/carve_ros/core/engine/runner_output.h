@@ -10,7 +10,8 @@
 namespace carve::engine {
 
 // Everything one window produces, float32 on the CPU, batch dimension squeezed. Names and
-// shapes are those of the reference fixture's expected.safetensors (plus `images`).
+// shapes are those of the reference fixture's expected.safetensors (plus `images`). A tensor
+// that was not asked for (RunnerConfig::point_head, DerivedOutputs) is undefined.
 struct RunnerOutput {
   at::Tensor images;              // [S,3,H,W] the preprocessed input in [0,1]
   at::Tensor pose_enc;            // [S,9]
@@ -23,7 +24,7 @@ struct RunnerOutput {
   at::Tensor unprojected_points;  // [S,h,w,3] depth through the predicted cameras
   double inference_ms = 0.0;      // network + decoding
 
-  std::vector<NamedTensor> named() const;  // in the order above
+  std::vector<NamedTensor> named() const;  // the defined ones, in the order above
 };
 
 }  // namespace carve::engine

@@ -15,6 +15,15 @@ namespace carve::engine {
 struct RunnerOutput;  // runner_output.h (Torch)
 class CancelToken;    // cancel_token.h
 
+// What TensorRunner::runTensors() derives on top of the network's outputs: the input brought to
+// the CPU as float32 (RunnerOutput::images) and the depth unprojected through the predicted
+// cameras (RunnerOutput::unprojected_points). The fixture's expected.safetensors and the CLI
+// have both; Runner::run() needs neither. false leaves the tensor undefined.
+struct DerivedOutputs {
+  bool images = true;
+  bool unprojected_points = true;
+};
+
 // The network on tensors: loads the checkpoint once (strictly: every missing, unexpected or
 // misshapen tensor is an error), then turns windows of preprocessed images into RunnerOutputs.
 // Needs LibTorch only (no OpenCV), so it is what the LibTorch-only build (cmake/standalone_engine,
@@ -31,8 +40,9 @@ class TensorRunner {
   ~TensorRunner();
 
   // Images [S,3,H,W] in [0,1] (any device), H and W multiples of the patch size. Include
-  // runner_output.h to use the result.
-  RunnerOutput runTensors(const at::Tensor& images);
+  // runner_output.h to use the result. world_points / world_points_conf are undefined when
+  // config().point_head is false.
+  RunnerOutput runTensors(const at::Tensor& images, const DerivedOutputs& derived = {});
 
   // Abandon the forward in progress from any thread: runTensors() throws carve::Cancelled at the
   // next check point between blocks (cancel_token.h), and so does every later call until

@@ -15,12 +15,14 @@ namespace carve::engine {
 // What the network predicts for one window of S frames (batch squeezed), float32.
 // Maps are at the network input size for VGGT and at highres_scale x that size for CARVE.
 struct VggtOutput {
-  torch::Tensor pose_enc;           // [S,9]: t (3), quaternion XYZW (4), fov_v, fov_h (rad)
-  torch::Tensor depth;              // [S,H,W,1]
-  torch::Tensor depth_conf;         // [S,H,W]
-  torch::Tensor world_points;       // [S,H,W,3], frame 0's camera coordinates
-  torch::Tensor world_points_conf;  // [S,H,W]
-  AggregatorOutput tokens;          // the kept aggregator layers, cast to float32
+  torch::Tensor pose_enc;    // [S,9]: t (3), quaternion XYZW (4), fov_v, fov_h (rad)
+  torch::Tensor depth;       // [S,H,W,1]
+  torch::Tensor depth_conf;  // [S,H,W]
+  // [S,H,W,3] in frame 0's camera coordinates and [S,H,W]; undefined when the point head is off
+  // (setPointHeadEnabled).
+  torch::Tensor world_points;
+  torch::Tensor world_points_conf;
+  AggregatorOutput tokens;  // the kept aggregator layers, cast to float32
 };
 
 // VGGT / CARVE. Registration names equal the reference state-dict keys ("aggregator.",
@@ -40,6 +42,12 @@ class VggtImpl : public torch::nn::Module {
   void setBackboneDtype(torch::ScalarType dtype);
   torch::ScalarType backboneDtype() const { return backbone_dtype_; }
 
+  // Whether forward() runs the point head (default true). Off, world_points and
+  // world_points_conf stay undefined and everything else is unchanged, bit for bit (the heads
+  // are independent of each other).
+  void setPointHeadEnabled(bool enabled) { point_head_enabled_ = enabled; }
+  bool pointHeadEnabled() const { return point_head_enabled_; }
+
   // Lets another thread abandon forward(): every module checks `token` between its blocks and
   // forward() then throws carve::Cancelled (cancel_token.h). Null (the default): never
   // cancelled. The token must outlive the model or be reset to null.
@@ -54,6 +62,7 @@ class VggtImpl : public torch::nn::Module {
  private:
   ModelConfig config_;
   torch::ScalarType backbone_dtype_ = torch::kFloat;
+  bool point_head_enabled_ = true;
 };
 TORCH_MODULE(Vggt);
 

@@ -28,10 +28,13 @@ struct PreprocessInfo {
 // The network's outputs for one frame of a window, torch-free so that streaming, mapping and
 // the ROS layer never include Torch headers. All maps are at network resolution.
 struct FramePrediction {
-  cv::Mat depth;              // CV_32FC1, window scale
-  cv::Mat depth_conf;         // CV_32FC1, >= 1
-  cv::Mat world_points;       // CV_32FC3, point head, window frame (= frame 0's camera)
-  cv::Mat world_points_conf;  // CV_32FC1
+  cv::Mat depth;       // CV_32FC1, window scale
+  cv::Mat depth_conf;  // CV_32FC1, >= 1
+  // The point head: CV_32FC3 points in the window frame (= frame 0's camera) and their CV_32FC1
+  // confidence; both empty when it was skipped (RunnerConfig::point_head): consumers must
+  // accept that.
+  cv::Mat world_points;
+  cv::Mat world_points_conf;
   Eigen::Matrix<double, 3, 4> T_C_W = Eigen::Matrix<double, 3, 4>::Zero();  // camera-from-world
   geometry::PinholeCamera camera;  // from the predicted FoV, network pixels
   PreprocessInfo preprocess;

@@ -45,4 +45,8 @@ DepthFolderResult evaluateDepthFolders(const std::filesystem::path& gt_dir,
                                        const std::filesystem::path& pred_dir,
                                        DepthAlignment alignment = DepthAlignment::kSequence);
 
+// Every stride-th pixel of a CV_32FC1 depth map (nearest, starting at (0, 0)): what the metrics
+// need at a fraction of the cost. Its camera: camera.scaled(1 / stride, 1 / stride, cols, rows).
+cv::Mat subsampleDepth(const cv::Mat& depth, int stride);
+
 }  // namespace carve::eval

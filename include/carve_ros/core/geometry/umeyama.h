@@ -21,6 +21,34 @@ std::optional<Sim3> umeyama(const Eigen::Matrix3Xd& src, const Eigen::Matrix3Xd&
                             const Eigen::VectorXd& weights, UmeyamaMode mode = UmeyamaMode::kSim3,
                             double fixed_scale = 1.0);
 
+// Weighted sums of correspondences about fixed reference points (a = src - c_src,
+// b = dst - c_dst), gathered in one pass: the closed form needs nothing else. References near the
+// means keep the one-pass covariance as exact as the centred two-pass one.
+struct UmeyamaSums {
+  int used = 0;                                     // correspondences with weight > 0
+  double total = 0.0;                               // sum w
+  Eigen::Vector3d src = Eigen::Vector3d::Zero();    // sum w a
+  Eigen::Vector3d dst = Eigen::Vector3d::Zero();    // sum w b
+  Eigen::Matrix3d cross = Eigen::Matrix3d::Zero();  // sum w b a^T
+  double src_sq = 0.0;                              // sum w |a|^2
+
+  // Adds one correspondence; callers skip weights that are not > 0, as umeyama() does.
+  void add(double w, const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+    ++used;
+    total += w;
+    src += w * a;
+    dst += w * b;
+    cross.noalias() += (w * b) * a.transpose();
+    src_sq += w * a.squaredNorm();
+  }
+};
+
+// umeyama() from such sums and their reference points; nullopt in the same degenerate cases.
+std::optional<Sim3> umeyamaFromSums(const UmeyamaSums& sums, const Eigen::Vector3d& c_src,
+                                    const Eigen::Vector3d& c_dst,
+                                    UmeyamaMode mode = UmeyamaMode::kSim3,
+                                    double fixed_scale = 1.0);
+
 // Unweighted convenience overload.
 std::optional<Sim3> umeyama(const Eigen::Matrix3Xd& src, const Eigen::Matrix3Xd& dst,
                             UmeyamaMode mode = UmeyamaMode::kSim3);

@@ -38,7 +38,8 @@ struct PointCloud {
 
 // Unprojects a depth image (CV_32FC1 metres, NaN/0/inf invalid, or CV_16UC1 millimetres, 0 and
 // 65535 invalid) into the camera frame; `rgb` (CV_8UC3, same size) adds colours when not empty.
-// Every `stride_px`-th pixel in each direction is used. Throws carve::Error on a bad image.
+// Every `stride_px`-th pixel in each direction is used (geometry::forEachValidPixel with
+// geometry::PixelRays). Throws carve::Error on a bad image.
 PointCloud depthToPointCloud(const cv::Mat& depth, const geometry::PinholeCamera& camera,
                              const cv::Mat& rgb = cv::Mat(), int stride_px = 1);
 

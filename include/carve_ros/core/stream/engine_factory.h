@@ -23,6 +23,12 @@ struct EngineSpec {
   std::string device = "cpu";  // cpu | cuda | cuda:N
   std::string dtype = "fp32";  // fp32 | bf16 | fp16 (cuda only)
   std::string mode = "crop";   // preprocessing: crop | pad
+  // Run the point head (engine::RunnerConfig::point_head). Its world points feed only the
+  // depth/point consistency check (FrameOutputConfig::use_consistency) and calibration's
+  // re-expression of them: a pipeline with use_consistency false should set this false too, which
+  // saves a whole second DPT head per window. Off: world_points empty, consistency skipped
+  // (every pixel counts as consistent, consistent_fraction 1). Ignored by groundtruth.
+  bool point_head = true;
   // Process-wide settings, opt-in because a nodelet manager shares its process with other
   // nodelets (engine/cpu_runtime.h says why): threads > 0 sets LibTorch's and OpenBLAS's thread
   // counts for the whole process, 0 leaves them as they are (the nodelet default);

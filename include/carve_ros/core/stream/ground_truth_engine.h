@@ -103,6 +103,9 @@ class GroundTruthEngine : public WindowEngine {
   const Config config_;
   WindowTruth last_;
   std::atomic<bool> cancelled_{false};
+  // The window's known depths for their median, kept from window to window (~13 MB of fresh
+  // pages per window otherwise).
+  std::vector<float> known_depths_;
 };
 
 }  // namespace carve::stream

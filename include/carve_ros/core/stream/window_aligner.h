@@ -1,6 +1,8 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <utility>
@@ -35,6 +37,9 @@ struct WindowAlignerConfig {
   AlignMethod method = AlignMethod::kMedianScalePoints;
   geometry::RobustLoss loss = geometry::RobustLoss::kGemanMcClure;
   int irls_iterations = 10;
+  // The IRLS iterations run on a regular subsample of about this many correspondences, then
+  // two more on all of them (0: all in every iteration). A window has ~50k.
+  int irls_sample = 12000;
   double loss_scale_k = 2.0;             // robust scale c = k * 1.4826 * median residual
   double min_relative_confidence = 0.1;  // keep pixels with conf > this * median conf (both)
   int pixel_stride = 4;                  // sample every stride-th pixel in u and v
@@ -79,14 +84,22 @@ struct AlignmentReport {
   double pose_translation_rel = 0.0;
 };
 
+// window_aligner.cpp's buffers, reused from window to window.
+struct WindowAlignerWorkspace;
+
 // Aligns a new window to the global frame through the frames it shares with the chain.
 class WindowAligner {
  public:
   using Config = WindowAlignerConfig;
   explicit WindowAligner(const Config& config);
+  // A copy has the config and buffers of its own.
+  WindowAligner(const WindowAligner& other);
+  ~WindowAligner();
 
   // anchors[i] and shared[i] are the same frame. previous_scale: the last accepted window's
-  // scale (for the jump check). Throws carve::Error when sizes disagree.
+  // scale (for the jump check). Throws carve::Error when sizes disagree. The result depends on
+  // the arguments only: the buffers it reuses (one call at a time; a concurrent call works on
+  // buffers of its own) carry nothing from one window to the next.
   AlignmentReport align(const std::vector<AnchorFrame>& anchors,
                         const std::vector<engine::FramePrediction>& shared,
                         std::optional<double> previous_scale = std::nullopt) const;
@@ -95,6 +108,9 @@ class WindowAligner {
 
  private:
   const Config config_;
+  // A window's ~50k correspondences in fresh arrays would fault ~4 MB of new pages per window.
+  std::unique_ptr<WindowAlignerWorkspace> workspace_;
+  mutable std::mutex workspace_mutex_;
 };
 
 }  // namespace carve::stream
