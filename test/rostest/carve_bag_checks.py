@@ -23,6 +23,7 @@ class OutputRecorder:
         self.poses = {}   # stamp (ns) -> (p, q)
         self.windows = []
         self.path_lengths = []
+        self.path = {}    # the latest path (corrections included): stamp (ns) -> position
         self.first_arrival = {}
         rospy.Subscriber(ns + "depth", Image, self.on_depth, queue_size=50)
         rospy.Subscriber(ns + "depth/camera_info", CameraInfo, self.on_info, queue_size=50)
@@ -62,6 +63,8 @@ class OutputRecorder:
         with self.lock:
             self._arrived("path")
             self.path_lengths.append(len(msg.poses))
+            self.path = {p.header.stamp.to_nsec(): (p.pose.position.x, p.pose.position.y,
+                                                    p.pose.position.z) for p in msg.poses}
 
     def on_window(self, msg):
         with self.lock:

@@ -131,15 +131,22 @@ class OctomapRealBagTest(unittest.TestCase):
         self.assertGreater(walls_occupied, 0.75, stats)
 
     def test_2_trajectory_matches_ground_truth(self):
-        est, gt = [], []
-        for stamp_ns, (p, _) in sorted(self.rec.poses.items()):
+        # The trajectory as the final path gives it: a re-level (MapCorrection kind level) rotates
+        # the poses published before it, so the poses as first published are not one rigid frame.
+        with self.rec.lock:
+            path = dict(self.rec.path)
+            first = {s: p for s, (p, _) in self.rec.poses.items()}
+        est, gt, est_first = [], [], []
+        for stamp_ns, p in sorted(path.items()):
             g = self.rec.tf_buffer.lookup_transform("world", "camera_gt", rospy.Time(0, stamp_ns),
                                                     rospy.Duration(1.0)).transform.translation
             est.append(p)
+            est_first.append(first.get(stamp_ns, p))
             gt.append((g.x, g.y, g.z))
         self.assertGreaterEqual(len(est), 20, "too few poses published")
         ate = ate_rmse(np.array(est), np.array(gt))
-        rospy.loginfo("real bag ATE (Sim(3)) over %d frames: %.6f m", len(est), ate)
+        rospy.loginfo("real bag ATE (Sim(3)) over %d frames: %.6f m (as first published: %.6f m)",
+                      len(est), ate, ate_rmse(np.array(est_first), np.array(gt)))
         self.assertLess(ate, 0.01)
 
     def test_3_save_map_then_reset(self):
