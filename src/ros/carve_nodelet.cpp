@@ -387,12 +387,11 @@ void CarveNodelet::correctMap(const carve::stream::WindowResult& result) {
     std::size_t loop_index = 0;
     for (const carve::loop::MapCorrectionEvent& c : update.corrections) {
       const bool loop = c.kind == carve::loop::MapCorrectionEvent::Kind::kLoop;
-      const auto [accepted, rejected] =
-          loop && loop_index < counts.size()
-              ? counts[loop_index++]
-              : std::make_pair(segment_loops_accepted_, segment_loops_rejected_);
+      // One loop correction per accepted loop, in order.
       carve_ros::MapCorrection msg =
-          loop ? loopMessage(c.loop, accepted, rejected) : levelMessage(c, result.segment);
+          loop ? loopMessage(c.loop, counts.at(loop_index).first, counts.at(loop_index).second)
+               : levelMessage(c, result.segment);
+      loop_index += loop ? 1 : 0;
       const std::size_t replaced = publisher_->publishCorrection(std::move(msg), c.keyframes);
       if (loop) {
         const carve::loop::LoopEvent& e = c.loop;

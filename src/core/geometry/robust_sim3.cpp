@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/geometry/weighted_median.h"
 
 namespace carve::geometry {
 
@@ -52,12 +53,7 @@ double robustSigma(const double* residuals, Eigen::Index n, Eigen::Index stride,
   }
   r.resize(count);
   if (r.empty()) return floor_sigma;
-  // geometry::median's value (the mean of the two middle ones for an even count), in place.
-  const std::size_t mid = r.size() / 2;
-  std::nth_element(r.begin(), r.begin() + mid, r.end());
-  double m = r[mid];
-  if (r.size() % 2 == 0) m = 0.5 * (m + *std::max_element(r.begin(), r.begin() + mid));
-  const double sigma = 1.4826 * m;
+  const double sigma = 1.4826 * medianInPlace(r);
   return std::isfinite(sigma) ? std::max(sigma, floor_sigma) : floor_sigma;
 }
 

@@ -15,7 +15,9 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 }  // namespace
 
-double median(std::vector<double> values) {
+double median(std::vector<double> values) { return medianInPlace(values); }
+
+double medianInPlace(std::vector<double>& values) {
   if (values.empty()) return kNaN;
   const std::size_t n = values.size();
   const std::size_t mid = n / 2;

@@ -33,17 +33,14 @@ void MapBuilder::reset() {
   if (loop_) loop_->reset();
   if (level_) level_->reset();
   S_latest_ = geometry::Sim3::identity();
-  R_level_.setIdentity();
   chains_.clear();
   records_.clear();
 }
 
 void MapBuilder::startChain() {
   chains_.emplace_back();
-  chain_ = chains_.size() - 1;
   // A new map frame: its up is fixed anew by the anchor, its past has no corrections yet.
   S_latest_ = geometry::Sim3::identity();
-  R_level_.setIdentity();
   if (level_) level_->reset();
 }
 
@@ -58,9 +55,15 @@ bool MapBuilder::anchor(const stream::WindowResult& window,
   return true;
 }
 
+Eigen::Isometry3d MapBuilder::Chain::levelled() const {
+  Eigen::Isometry3d R = Eigen::Isometry3d::Identity();
+  R.linear() = R_level;
+  return R * T_map_chain;
+}
+
 Eigen::Isometry3d MapBuilder::mapPose(const stream::FrameOutput& frame) const {
   Eigen::Isometry3d R = Eigen::Isometry3d::Identity();
-  R.linear() = R_level_;
+  R.linear() = levelRotation();
   return R * anchor_.T_map_chain() * S_latest_.applyToPose(frame.T_W_C);
 }
 
@@ -72,10 +75,7 @@ Eigen::Isometry3d MapBuilder::chainPose(const Record& record) const {
 }
 
 Eigen::Isometry3d MapBuilder::mapPoseOf(const Record& record) const {
-  const Chain& chain = chains_[record.chain];
-  Eigen::Isometry3d R = Eigen::Isometry3d::Identity();
-  R.linear() = chain.R_level;
-  return R * chain.T_map_chain * chainPose(record);
+  return chains_[record.chain].levelled() * chainPose(record);
 }
 
 std::vector<MapKeyframe> MapBuilder::keyframes() const {
@@ -95,7 +95,8 @@ MapBuilder::Update MapBuilder::addWindow(const stream::WindowResult& window) {
   if (window.rejected || window.frames.empty()) return update;
   if (chains_.empty()) startChain();  // published without anchor(): the chain frame is the map
   for (const stream::FrameOutput& f : window.frames) {
-    records_.push_back({f.keyframe_id, f.stamp_ns, chain_, S_latest_.applyToPose(f.T_W_C)});
+    records_.push_back(
+        {f.keyframe_id, f.stamp_ns, chains_.size() - 1, S_latest_.applyToPose(f.T_W_C)});
     if (records_.size() > config_.max_keyframes) records_.pop_front();
   }
   closeLoops(window, &update);
@@ -118,9 +119,7 @@ void MapBuilder::closeLoops(const stream::WindowResult& window, Update* update) 
   for (const LoopEvent& e : update->loops) any = any || e.accepted;
   if (!any) return;
   // Every accepted loop gets its correction, all with the poses after the last solve.
-  Eigen::Isometry3d R = Eigen::Isometry3d::Identity();
-  R.linear() = R_level_;
-  const Eigen::Isometry3d T_map_chain = R * anchor_.T_map_chain();
+  const Eigen::Isometry3d T_map_chain = chains_.back().levelled();
   std::vector<MapKeyframe> moved;
   for (const auto& [id, T_W_C] : loop_->correctedPoses()) {
     moved.push_back({id, loop_->stampOf(id), T_map_chain * T_W_C});
@@ -150,8 +149,8 @@ void MapBuilder::level(const stream::WindowResult& window, Update* update) {
   const std::optional<Eigen::Matrix3d> R = level_->proposeRelevel();
   if (!R) return;
   const geometry::UpEstimate estimate = level_->estimate();
-  R_level_ = *R * R_level_;
-  chains_[chain_].R_level = R_level_;
+  Chain& chain = chains_.back();
+  chain.R_level = *R * chain.R_level;
   level_->applyCorrection(*R);
   MapCorrectionEvent c;
   c.kind = MapCorrectionEvent::Kind::kLevel;
@@ -159,7 +158,8 @@ void MapBuilder::level(const stream::WindowResult& window, Update* update) {
   c.supporting_keyframes = estimate.supporting_keyframes;
   c.level_keyframes = estimate.keyframes;
   for (const Record& r : records_) {
-    if (r.chain == chain_) c.keyframes.push_back({r.keyframe_id, r.stamp_ns, mapPoseOf(r)});
+    if (r.chain + 1 == chains_.size())
+      c.keyframes.push_back({r.keyframe_id, r.stamp_ns, mapPoseOf(r)});
   }
   c.level_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();

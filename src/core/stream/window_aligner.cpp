@@ -11,6 +11,7 @@
 #include "carve_ros/core/geometry/robust_sim3.h"
 #include "carve_ros/core/geometry/rotation.h"
 #include "carve_ros/core/geometry/unprojection.h"
+#include "carve_ros/core/geometry/weighted_median.h"
 
 namespace carve::stream {
 
@@ -84,17 +85,6 @@ struct WindowAlignerWorkspace {
 
 namespace {
 
-// geometry::median's value (the mean of the two middle ones for an even count; NaN when
-// empty) of values it may reorder.
-double medianInPlace(std::vector<double>& values) {
-  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
-  const std::size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  const double upper = values[mid];
-  if (values.size() % 2 == 1) return upper;
-  return 0.5 * (upper + *std::max_element(values.begin(), values.begin() + mid));
-}
-
 double medianConfidence(const cv::Mat& conf, const cv::Mat& depth, int stride,
                         std::vector<double>* scratch) {
   std::vector<double>& values = *scratch;
@@ -106,7 +96,7 @@ double medianConfidence(const cv::Mat& conf, const cv::Mat& depth, int stride,
       if (geometry::validDepth(d[u]) && std::isfinite(c[u])) values.push_back(c[u]);
     }
   }
-  return medianInPlace(values);
+  return geometry::medianInPlace(values);
 }
 
 // Views of the workspace's correspondences.
@@ -334,7 +324,7 @@ AlignmentReport WindowAligner::align(const std::vector<AnchorFrame>& anchors,
   const auto& prior = c.weight;
   const std::vector<double>& depth_global = ws.depth_global;
   ws.scratch.assign(depth_global.begin(), depth_global.end());
-  const double median_depth = medianInPlace(ws.scratch);
+  const double median_depth = geometry::medianInPlace(ws.scratch);
   const SortedRatios ratios(ws.ratio, ws.weight, &ws.order);
   const double s0 = ratios.median({});
   if (!(s0 > 0.0) || !std::isfinite(s0)) {

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -53,6 +54,9 @@ TEST(WeightedMedian, HandComputedCases) {
   EXPECT_DOUBLE_EQ(median({3, 1, 2}), 2.0);
   EXPECT_DOUBLE_EQ(median({4, 1, 2, 3}), 2.5);
   EXPECT_TRUE(std::isnan(median({})));
+  std::vector<double> buffer = {4, 1, 2, 3};
+  EXPECT_DOUBLE_EQ(medianInPlace(buffer), 2.5);  // median's value on a buffer it reorders
+  EXPECT_EQ(buffer.size(), 4u);
   EXPECT_DOUBLE_EQ(weightedMedian({1, 2, 3}, {1, 1, 1}), 2.0);
   EXPECT_DOUBLE_EQ(weightedMedian({1, 2, 3}, {1, 1, 5}), 3.0);
   EXPECT_DOUBLE_EQ(weightedMedian({1, 2, 3, 4}, {1, 1, 1, 1}), 2.5);

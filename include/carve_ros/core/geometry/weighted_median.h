@@ -6,6 +6,8 @@ namespace carve::geometry {
 
 // Median of the values (average of the two middle ones for an even count). NaN when empty.
 double median(std::vector<double> values);
+// The same on a buffer it may reorder (no copy: per window on ~50k residuals).
+double medianInPlace(std::vector<double>& values);
 
 // The value m minimising sum_i w_i |v_i - m| (lower weighted median; ties at exactly half the
 // weight take the midpoint). Non-positive and non-finite weights are ignored; NaN when no

@@ -98,7 +98,9 @@ class MapBuilder {
   // Every remembered keyframe (all chains, oldest first) at its current map pose.
   std::vector<MapKeyframe> keyframes() const;
   // The current chain's re-levelling rotation (identity until one happened).
-  const Eigen::Matrix3d& levelRotation() const { return R_level_; }
+  Eigen::Matrix3d levelRotation() const {
+    return chains_.empty() ? Eigen::Matrix3d::Identity() : chains_.back().R_level;
+  }
   // nullptr when loop closure is off or no window came yet.
   const LoopCloser* loopCloser() const { return loop_.get(); }
   const geometry::UpEstimator* upEstimator() const { return level_.get(); }
@@ -116,6 +118,8 @@ class MapBuilder {
   struct Chain {
     Eigen::Isometry3d T_map_chain = Eigen::Isometry3d::Identity();
     Eigen::Matrix3d R_level = Eigen::Matrix3d::Identity();
+    // map <- chain frame with the re-levelling: R_level * T_map_chain.
+    Eigen::Isometry3d levelled() const;
   };
   // The record's pose in its chain frame after every loop correction so far.
   Eigen::Isometry3d chainPose(const Record& record) const;
@@ -131,9 +135,8 @@ class MapBuilder {
   std::unique_ptr<LoopCloser> loop_;              // made at the first window (its calibration)
   std::unique_ptr<geometry::UpEstimator> level_;  // when config_.relevel
   geometry::Sim3 S_latest_;                       // for frames not in the graph yet
-  Eigen::Matrix3d R_level_ = Eigen::Matrix3d::Identity();
-  std::uint64_t chain_ = 0;
-  std::vector<Chain> chains_;  // by chain number (small: one per reset or broken chain)
+  // By chain number, the current one last (small: one per reset or broken chain).
+  std::vector<Chain> chains_;
   std::deque<Record> records_;
 };
 
