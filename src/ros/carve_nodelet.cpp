@@ -184,7 +184,6 @@ void CarveNodelet::onInit() {
   diagnostics_timer_ =
       nh.createWallTimer(ros::WallDuration(1.0), [this](const ros::WallTimerEvent&) {
         try {
-          if (inputs_) inputs_->expireWaiting();
           diagnostics_->force_update();
         } catch (const std::exception& e) {
           reportError(std::string("diagnostics: ") + e.what());

@@ -11,8 +11,6 @@ namespace carve_ros {
 namespace {
 
 // tf2's answers to addTransformableRequest that are not a handle to wait on.
-constexpr tf2::TransformableRequestHandle kTransformableNow = 0;
-constexpr tf2::TransformableRequestHandle kNeverTransformable = 0xffffffffffffffffULL;
 constexpr std::size_t kMaxWaitingForTf = 64;
 
 }  // namespace
@@ -45,9 +43,7 @@ InputSynchronizer::InputSynchronizer(ros::NodeHandle& nh, const CarveNodeletConf
           std::max(needs_.depth ? config.depth_sync_tolerance_s : 0.0,
                    needs_.camera_info ? config.camera_info_sync_tolerance_s : 0.0)) {
   if (needs_.pose && tf_buffer_) {
-    tf_callback_ = tf_buffer_->addTransformableCallback(
-        [this](tf2::TransformableRequestHandle request, const std::string&, const std::string&,
-               ros::Time, tf2::TransformableResult result) { onTransformable(request, result); });
+    tf_waiter_ = std::make_unique<TfWaiter>(nh, tf_buffer_, config.tf_timeout_s, kMaxWaitingForTf);
   }
   // The pairing first: a message must find it in place.
   const ros::Duration tolerance(pairing_tolerance_s_);
@@ -99,22 +95,16 @@ InputSynchronizer::InputSynchronizer(ros::NodeHandle& nh, const CarveNodeletConf
 InputSynchronizer::~InputSynchronizer() { shutdown(); }
 
 void InputSynchronizer::shutdown() {
-  std::map<tf2::TransformableRequestHandle, Waiting> waiting;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (shut_down_) return;
     shut_down_ = true;
-    waiting.swap(waiting_);
   }
   image_sub_.shutdown();
   compressed_sub_.shutdown();
   depth_sub_.shutdown();
   info_sub_.shutdown();
-  if (tf_buffer_) {
-    for (const auto& entry : waiting) tf_buffer_->cancelTransformableRequest(entry.first);
-    // Blocks until a running callback has returned (tf2 holds its callbacks mutex while calling).
-    if (tf_callback_) tf_buffer_->removeTransformableCallback(*tf_callback_);
-  }
+  if (tf_waiter_) tf_waiter_->shutdown();
 }
 
 std::string InputSynchronizer::imageTopic() const { return image_topic_; }
@@ -285,88 +275,19 @@ void InputSynchronizer::completeWithPose(carve::Frame&& frame, const std_msgs::H
     deliver(std::move(frame), header);
     return;
   }
-  if (!tf_buffer_) return;
-  const std::string source = needs_.pose_source.empty() ? header.frame_id : needs_.pose_source;
-  std::unique_lock<std::mutex> lock(mutex_);
-  if (shut_down_) return;
-  // Registered under our lock: a callback for this handle waits for it, then finds the entry.
-  const tf2::TransformableRequestHandle request =
-      tf_buffer_->addTransformableRequest(*tf_callback_, needs_.pose_target, source, header.stamp);
-  if (request == kNeverTransformable) {
-    lock.unlock();
-    tfMissing(needs_.pose_target + " -> " + source + " at " + std::to_string(header.stamp.toSec()) +
-              ": older than the TF buffer");
-    return;
-  }
-  if (request != kTransformableNow) {
-    if (waiting_.size() >= kMaxWaitingForTf) {
-      tf_buffer_->cancelTransformableRequest(waiting_.begin()->first);
-      waiting_.erase(waiting_.begin());
-      lock.unlock();
-      tfMissing(needs_.pose_target + " -> " + source + ": too many frames waiting");
-      lock.lock();
-    }
-    waiting_.emplace(request,
-                     Waiting{std::move(frame), header, needs_.pose_target, source,
-                             ros::WallTime::now() + ros::WallDuration(config_.tf_timeout_s)});
-    return;
-  }
-  lock.unlock();
-  try {
-    frame.ground_truth.T_W_C = fromTransform(
-        tf_buffer_->lookupTransform(needs_.pose_target, source, header.stamp).transform);
-  } catch (const tf2::TransformException& e) {
-    tfMissing(needs_.pose_target + " -> " + source + ": " + e.what());
-    return;
-  }
-  deliver(std::move(frame), header);
-}
-
-void InputSynchronizer::onTransformable(tf2::TransformableRequestHandle request,
-                                        tf2::TransformableResult result) {
-  Waiting waiting;
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    const auto it = waiting_.find(request);
-    if (it == waiting_.end() || shut_down_) return;
-    waiting = std::move(it->second);
-    waiting_.erase(it);
-  }
-  if (result != tf2::TransformAvailable) {
-    tfMissing(waiting.target + " -> " + waiting.source + ": no transform at " +
-              std::to_string(waiting.header.stamp.toSec()));
-    return;
-  }
-  try {
-    waiting.frame.ground_truth.T_W_C = fromTransform(
-        tf_buffer_->lookupTransform(waiting.target, waiting.source, waiting.header.stamp)
-            .transform);
-    deliver(std::move(waiting.frame), waiting.header);
-  } catch (const std::exception& e) {
-    // This runs on the TF listener's thread: nothing may escape.
-    tfMissing(waiting.target + " -> " + waiting.source + ": " + e.what());
-  }
-}
-
-void InputSynchronizer::expireWaiting() {
-  const ros::WallTime now = ros::WallTime::now();
-  std::vector<std::string> expired;
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    for (auto it = waiting_.begin(); it != waiting_.end();) {
-      if (it->second.deadline < now) {
-        if (tf_buffer_) tf_buffer_->cancelTransformableRequest(it->first);
-        expired.push_back(it->second.target + " -> " + it->second.source + " at " +
-                          std::to_string(it->second.header.stamp.toSec()));
-        it = waiting_.erase(it);
-      } else {
-        ++it;
-      }
-    }
-  }
-  for (const auto& what : expired) {
-    tfMissing(what + ": not within tf_timeout_s " + std::to_string(config_.tf_timeout_s) + " s");
-  }
+  if (!tf_waiter_) return;
+  // std::function needs a copyable callable: the frame travels behind a shared pointer.
+  auto waiting = std::make_shared<carve::Frame>(std::move(frame));
+  TfWaiter::Request request;
+  request.target = needs_.pose_target;
+  request.source = needs_.pose_source.empty() ? header.frame_id : needs_.pose_source;
+  request.stamp = header.stamp;
+  request.ready = [this, waiting, header](const geometry_msgs::TransformStamped& T_target_source) {
+    waiting->ground_truth.T_W_C = fromTransform(T_target_source.transform);
+    deliver(std::move(*waiting), header);
+  };
+  request.missing = [this](const std::string& why) { tfMissing(why); };
+  tf_waiter_->wait(std::move(request));
 }
 
 void InputSynchronizer::drop(const std::string& topic, const std::string& reason) {

@@ -194,7 +194,7 @@ namespace {
 template <bool kSwap>
 void decodeCloud(const std::uint8_t* data, const carve::PointCloudLayout& layout,
                  std::size_t col_stride, std::size_t row_stride, std::size_t visited,
-                 carve::mapping::PointCloud& out) {
+                 carve::PointCloud& out) {
   const bool has_rgb = layout.rgb.has_value();
   const bool has_confidence = layout.confidence.has_value();
   const std::size_t rgb = layout.rgb.value_or(0);
@@ -203,7 +203,7 @@ void decodeCloud(const std::uint8_t* data, const carve::PointCloudLayout& layout
   if (has_rgb) out.colors.resize(visited);
   if (has_confidence) out.confidence.resize(visited);
   Eigen::Vector3f* points = out.points.data();
-  carve::mapping::Rgb* colors = out.colors.data();
+  carve::Rgb* colors = out.colors.data();
   float* confidences = out.confidence.data();
   std::size_t kept = 0;
   for (std::size_t v = 0; v < layout.height; v += row_stride) {
@@ -231,12 +231,12 @@ void decodeCloud(const std::uint8_t* data, const carve::PointCloudLayout& layout
 
 }  // namespace
 
-carve::mapping::PointCloud fromOrganisedCloud(const sensor_msgs::PointCloud2& cloud, int stride) {
+carve::PointCloud fromOrganisedCloud(const sensor_msgs::PointCloud2& cloud, int stride) {
   if (stride < 1)
     throw carve::Error("fromOrganisedCloud: stride must be >= 1, got " + std::to_string(stride));
   const carve::PointCloudLayout layout = checkCloudMessage(cloud);
 
-  carve::mapping::PointCloud out;
+  carve::PointCloud out;
   // An empty cloud may claim any size on its other side (width 0, height 2^32-1, no data).
   if (layout.width == 0 || layout.height == 0) return out;
   const std::size_t col_stride = static_cast<std::size_t>(stride);

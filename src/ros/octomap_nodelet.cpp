@@ -1,8 +1,8 @@
 // OctomapNodelet: fuses CarveNodelet's organised clouds into an OctoMap and publishes it the way
 // octomap_server does (same topic and parameter names), throttled and only on change, with a
 // map that can be rebuilt when poses change (the core's OctomapMapper keeps the keyframes).
-// Clouds wait for TF in a tf2_ros::MessageFilter and are integrated by one WorkerQueue thread;
-// resets (its own ~reset, CarveNodelet's Window.map_reset) and pruning go through the same
+// Clouds wait for TF at their stamp (TfWaiter, ~tf_timeout_s) and are integrated by one WorkerQueue
+// thread; resets (its own ~reset, CarveNodelet's Window.map_reset) and pruning go through the same
 // queue, so they happen in order with the clouds around them.
 // Global corrections (CarveNodelet's MapCorrection: a loop closure, a re-levelling) re-pose the
 // keyframes already in the map: the worker keeps each inserted cloud's stamp -> keyframe id
@@ -24,13 +24,11 @@
 #include <vector>
 
 #include <diagnostic_updater/diagnostic_updater.h>
-#include <message_filters/subscriber.h>
 #include <nodelet/nodelet.h>
 #include <ros/ros.h>
 #include <sensor_msgs/PointCloud2.h>
 #include <std_srvs/Empty.h>
 #include <tf2_ros/buffer.h>
-#include <tf2_ros/message_filter.h>
 #include <tf2_ros/transform_listener.h>
 #include <pluginlib/class_list_macros.hpp>
 
@@ -47,12 +45,14 @@
 #include "carve_ros/ros/map_publisher.h"
 #include "carve_ros/ros/octomap_params.h"
 #include "carve_ros/ros/ros_log_sink.h"
+#include "carve_ros/ros/tf_waiter.h"
 #include "carve_ros/ros/topics.h"
 
 namespace carve_ros {
 namespace {
 constexpr double kServiceWaitS = 5.0;
-constexpr std::uint32_t kCorrectionQueue = 8;  // corrections waiting for TF
+constexpr std::uint32_t kCorrectionQueue = 8;
+constexpr std::size_t kTfQueue = 16;  // clouds and corrections waiting for TF
 
 std::string withoutSlash(const std::string& frame) {
   return !frame.empty() && frame[0] == '/' ? frame.substr(1) : frame;
@@ -93,7 +93,7 @@ class OctomapNodelet : public nodelet::Nodelet {
  private:
   struct Job {
     enum class Kind { kCloud, kReset, kPrune, kCorrection } kind = Kind::kCloud;
-    carve::mapping::PointCloud cloud_C;
+    carve::PointCloud cloud_C;
     Eigen::Isometry3d T_W_C = Eigen::Isometry3d::Identity();
     std::int64_t stamp_ns = 0;                          // kCloud: the cloud's header stamp
     carve::mapping::KeyframePoseCorrection correction;  // kCorrection: poses in ~frame_id
@@ -106,7 +106,6 @@ class OctomapNodelet : public nodelet::Nodelet {
   void windowCallback(const carve_ros::WindowConstPtr& window);
   void onMapReset(const carve_ros::Window& window);
   void correctionCallback(const carve_ros::MapCorrectionConstPtr& msg);
-  void correctionTfReady(const carve_ros::MapCorrectionConstPtr& msg);
   void queueCorrection(const carve_ros::MapCorrection& msg, const Eigen::Isometry3d& T_W_M);
   void applyCorrection(const Job& job);
   void rejectCorrection(const std::string& what);
@@ -127,11 +126,9 @@ class OctomapNodelet : public nodelet::Nodelet {
 
   std::shared_ptr<tf2_ros::Buffer> tf_buffer_;
   std::unique_ptr<tf2_ros::TransformListener> tf_listener_;
-  message_filters::Subscriber<sensor_msgs::PointCloud2> cloud_sub_;
-  std::unique_ptr<tf2_ros::MessageFilter<sensor_msgs::PointCloud2>> tf_filter_;
-  ros::Subscriber window_sub_, correction_sub_;
-  // Corrections in another frame than ~frame_id wait here for TF at their stamp.
-  std::unique_ptr<tf2_ros::MessageFilter<carve_ros::MapCorrection>> correction_filter_;
+  ros::Subscriber cloud_sub_, window_sub_, correction_sub_;
+  // Clouds, and corrections in another frame than ~frame_id, wait here for TF at their stamp.
+  std::unique_ptr<TfWaiter> tf_waiter_;
   std::unique_ptr<MapPublisher> map_publisher_;
   ros::ServiceServer reset_srv_, clear_srv_, save_srv_;
   ros::WallTimer publish_timer_, diagnostics_timer_,
@@ -193,6 +190,7 @@ void OctomapNodelet::onInit() {
   carve::WorkerQueue<Job>::Options queue;
   queue.name = getName() + " worker";
   queue.capacity = static_cast<std::size_t>(config_.queue_size);
+  queue.nice = config_.worker_nice;  // its ray-casting threads inherit it
   worker_ = std::make_unique<carve::WorkerQueue<Job>>(
       queue, [this](Job& job) { handle(job); },
       [this](const std::string& what) { noteProblem(what, true); });
@@ -203,24 +201,12 @@ void OctomapNodelet::onInit() {
 
   tf_buffer_ = std::make_shared<tf2_ros::Buffer>(ros::Duration(30.0));
   tf_listener_ = std::make_unique<tf2_ros::TransformListener>(*tf_buffer_);
-  cloud_sub_.subscribe(nh, "points", 4);
-  tf_filter_ = std::make_unique<tf2_ros::MessageFilter<sensor_msgs::PointCloud2>>(
-      cloud_sub_, *tf_buffer_, config_.frame_id, 16, nh);
-  tf_filter_->setTolerance(ros::Duration(config_.tf_timeout_s));
-  tf_filter_->registerCallback(&OctomapNodelet::cloudCallback, this);
+  tf_waiter_ = std::make_unique<TfWaiter>(nh, tf_buffer_, config_.tf_timeout_s, kTfQueue);
+  // As deep as the integration queue: a burst waits there, where a drop is counted, not in
+  // roscpp's queue, which drops silently.
+  cloud_sub_ = nh.subscribe("points", static_cast<std::uint32_t>(config_.queue_size),
+                            &OctomapNodelet::cloudCallback, this);
   window_sub_ = nh.subscribe(topics::kWindow, 8, &OctomapNodelet::windowCallback, this);
-  correction_filter_ = std::make_unique<tf2_ros::MessageFilter<MapCorrection>>(
-      *tf_buffer_, config_.frame_id, kCorrectionQueue, nh);
-  correction_filter_->registerCallback(&OctomapNodelet::correctionTfReady, this);
-  correction_filter_->registerFailureCallback(
-      [this](const MapCorrectionConstPtr& msg, tf2_ros::FilterFailureReason reason) {
-        rejectCorrection(correction_sub_.getTopic() + ": no transform " + msg->header.frame_id +
-                         " -> " + config_.frame_id + " at the correction's stamp (" +
-                         (reason == tf2_ros::filter_failure_reasons::OutTheBack
-                              ? "older than the TF buffer"
-                              : "more corrections waiting for TF than the queue holds") +
-                         ")");
-      });
   correction_sub_ = nh.subscribe(topics::kMapCorrection, kCorrectionQueue,
                                  &OctomapNodelet::correctionCallback, this);
   publish_timer_ = nh.createWallTimer(ros::WallDuration(config_.publish_period_s),
@@ -244,13 +230,11 @@ void OctomapNodelet::onInit() {
 void OctomapNodelet::cloudCallback(const sensor_msgs::PointCloud2ConstPtr& cloud) {
   ScopedLogName log_name(getName());
   if (shut_down_) return;
-  Job job;
+  // Checked and converted first: a malformed cloud is rejected naming its field, not its TF.
+  auto job = std::make_shared<Job>();
   try {
-    job.T_W_C = fromTransform(
-        tf_buffer_->lookupTransform(config_.frame_id, cloud->header.frame_id, cloud->header.stamp)
-            .transform);
-    job.cloud_C = fromOrganisedCloud(*cloud, config_.point_stride);
-    job.stamp_ns = static_cast<std::int64_t>(cloud->header.stamp.toNSec());
+    job->cloud_C = fromOrganisedCloud(*cloud, config_.point_stride);
+    job->stamp_ns = static_cast<std::int64_t>(cloud->header.stamp.toNSec());
   } catch (const std::exception& e) {
     noteProblem(cloud_sub_.getTopic() + ": " + e.what(), true);
     return;
@@ -259,7 +243,18 @@ void OctomapNodelet::cloudCallback(const sensor_msgs::PointCloud2ConstPtr& cloud
     std::lock_guard<std::mutex> lock(stats_mutex_);
     ++clouds_in_;
   }
-  worker_->push(std::move(job));
+  TfWaiter::Request request;
+  request.target = config_.frame_id;
+  request.source = cloud->header.frame_id;
+  request.stamp = cloud->header.stamp;
+  request.ready = [this, job](const geometry_msgs::TransformStamped& T_W_C) {
+    job->T_W_C = fromTransform(T_W_C.transform);
+    worker_->push(std::move(*job));
+  };
+  request.missing = [this](const std::string& why) {
+    noteProblem(cloud_sub_.getTopic() + ": " + why, true);
+  };
+  tf_waiter_->wait(std::move(request));
 }
 
 void OctomapNodelet::windowCallback(const carve_ros::WindowConstPtr& window) {
@@ -292,23 +287,18 @@ void OctomapNodelet::correctionCallback(const carve_ros::MapCorrectionConstPtr& 
     if (withoutSlash(msg->header.frame_id) == config_.frame_id) {
       queueCorrection(*msg, Eigen::Isometry3d::Identity());
     } else {
-      correction_filter_->add(msg);  // correctionTfReady once TF has the stamp
+      TfWaiter::Request request;
+      request.target = config_.frame_id;
+      request.source = msg->header.frame_id;
+      request.stamp = msg->header.stamp;
+      request.ready = [this, msg](const geometry_msgs::TransformStamped& T_W_M) {
+        queueCorrection(*msg, fromTransform(T_W_M.transform));
+      };
+      request.missing = [this](const std::string& why) {
+        rejectCorrection(correction_sub_.getTopic() + ": " + why);
+      };
+      tf_waiter_->wait(std::move(request));
     }
-  } catch (const std::exception& e) {
-    rejectCorrection(correction_sub_.getTopic() + ": " + e.what());
-  } catch (...) {
-    rejectCorrection(correction_sub_.getTopic() + ": unknown exception");
-  }
-}
-
-void OctomapNodelet::correctionTfReady(const carve_ros::MapCorrectionConstPtr& msg) {
-  ScopedLogName log_name(getName());
-  if (shut_down_) return;
-  try {
-    const Eigen::Isometry3d T_W_M = fromTransform(
-        tf_buffer_->lookupTransform(config_.frame_id, msg->header.frame_id, msg->header.stamp)
-            .transform);
-    queueCorrection(*msg, T_W_M);
   } catch (const std::exception& e) {
     rejectCorrection(correction_sub_.getTopic() + ": " + e.what());
   } catch (...) {
@@ -491,6 +481,7 @@ void OctomapNodelet::produceDiagnostics(diagnostic_updater::DiagnosticStatusWrap
   const std::uint64_t dropped = worker_->dropped();
   std::lock_guard<std::mutex> lock(stats_mutex_);
   status.add("clouds received", clouds_in_);
+  status.add("waiting for TF (clouds, corrections)", tf_waiter_ ? tf_waiter_->numWaiting() : 0);
   status.add("clouds inserted", clouds_inserted_);
   status.add("clouds dropped (behind)", dropped);
   status.add("clouds rejected", clouds_rejected_);
@@ -538,9 +529,8 @@ void OctomapNodelet::shutdown() {
   prune_timer_.stop();
   window_sub_.shutdown();
   correction_sub_.shutdown();
-  if (correction_filter_) correction_filter_->clear();
-  cloud_sub_.unsubscribe();
-  if (tf_filter_) tf_filter_->clear();
+  cloud_sub_.shutdown();
+  if (tf_waiter_) tf_waiter_->shutdown();
   reset_srv_.shutdown();
   clear_srv_.shutdown();
   save_srv_.shutdown();

@@ -79,13 +79,18 @@ const std::vector<ParamEntry<O>>& octomapNodeletParams() {
           "map topics at most this often, and only when the map changed"),
       param<double, O>(
           "tf_timeout_s", [](O & c) -> auto& { return c.tf_timeout_s; },
-          "how long a cloud waits for its transform"),
+          "how long a cloud (or a correction in another frame) waits for its transform at its "
+          "stamp; dropped and counted after"),
       param<int, O>(
           "point_stride", [](O & c) -> auto& { return c.point_stride; },
           "use every N-th pixel of the organised input cloud"),
       param<int, O>(
           "queue_size", [](O & c) -> auto& { return c.queue_size; },
           "clouds waiting for integration; the oldest is dropped beyond"),
+      param<int, O>(
+          "worker_nice", [](O & c) -> auto& { return c.worker_nice; },
+          "nice value (0 = normal .. 19 = lowest) of the integration and rebuild threads: on a "
+          "loaded machine the map yields the cores to the image path"),
       enumParam<OnReset, O>(
           "on_reset", [](O & c) -> auto& { return c.on_reset; }, onResetNames(),
           "when CarveNodelet resets its map frame (~reset, bag loop, image size change)"),
@@ -105,6 +110,7 @@ OctomapNodeletConfig loadOctomapNodeletConfig(const ros::NodeHandle& pnh, std::s
     const std::string problem = entry.load(pnh, config);
     if (!problem.empty() && error && error->empty()) *error = problem;
   }
+  config.mapper.rebuild_nice = config.worker_nice;
   if (config.store_max_mb > 0) {
     config.mapper.store.max_bytes = static_cast<std::size_t>(config.store_max_mb * 1e6);
   }
@@ -124,6 +130,8 @@ std::string validate(const OctomapNodeletConfig& config) {
     return "~prune_period_s must be >= 0 s (0 = never)";
   if (config.point_stride < 1) return "~point_stride must be >= 1";
   if (config.queue_size < 1 || config.queue_size > 1000) return "~queue_size must be in [1, 1000]";
+  if (config.worker_nice < 0 || config.worker_nice > 19)
+    return "~worker_nice must be in [0, 19], got " + std::to_string(config.worker_nice);
   if (!(config.projection.min_height_m < config.projection.max_height_m))
     return "~projected_map/min_height must be below ~projected_map/max_height";
   const std::string mapper = config.mapper.validate();

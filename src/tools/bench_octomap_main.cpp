@@ -45,7 +45,7 @@
 
 namespace {
 
-using carve::mapping::PointCloud;
+using carve::PointCloud;
 using Clock = std::chrono::steady_clock;
 
 double secondsSince(Clock::time_point start) {

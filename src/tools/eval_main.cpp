@@ -14,9 +14,9 @@
 #include "carve_ros/core/eval/cloud_metrics.h"
 #include "carve_ros/core/eval/fov_metrics.h"
 #include "carve_ros/core/eval/map_up.h"
-#include "carve_ros/core/eval/point_cloud.h"
-#include "carve_ros/core/eval/trajectory.h"
+#include "carve_ros/core/eval/ply.h"
 #include "carve_ros/core/eval/trajectory_metrics.h"
+#include "carve_ros/core/eval/tum_trajectory.h"
 #include "carve_ros/core/eval/video_depth_metrics.h"
 
 namespace {
@@ -184,7 +184,7 @@ json runUp(int argc, char** argv) {
   const auto dataset = carve::dataset::openDataset(f["dataset"]);
   std::vector<cv::Mat> depth;
   std::vector<Eigen::Isometry3d> gt_poses;
-  carve::eval::Trajectory gt;
+  carve::Trajectory gt;
   carve::geometry::PinholeCamera camera;
   for (std::size_t i = 0; i < dataset->size(); ++i) {
     const carve::Frame frame = dataset->frame(i);

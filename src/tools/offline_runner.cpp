@@ -20,13 +20,15 @@
 #include <opencv2/imgproc.hpp>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/common/point_cloud.h"
+#include "carve_ros/core/common/trajectory.h"
 #include "carve_ros/core/dataset/dataset.h"
 #include "carve_ros/core/eval/cloud_metrics.h"
 #include "carve_ros/core/eval/map_up.h"
 #include "carve_ros/core/eval/overview_image.h"
-#include "carve_ros/core/eval/point_cloud.h"
-#include "carve_ros/core/eval/trajectory.h"
+#include "carve_ros/core/eval/ply.h"
 #include "carve_ros/core/eval/trajectory_metrics.h"
+#include "carve_ros/core/eval/tum_trajectory.h"
 #include "carve_ros/core/eval/video_depth_metrics.h"
 #include "carve_ros/core/geometry/unprojection.h"
 #include "carve_ros/core/loop/map_builder.h"
@@ -85,7 +87,7 @@ cv::Mat depthToMillimetres(const cv::Mat& depth_m) {
 // Points of a depth map in the world frame (stride-th pixels), coloured from rgb when given.
 void appendWorldPoints(const cv::Mat& depth, const geometry::PinholeCamera& camera,
                        const cv::Mat& rgb, const Eigen::Isometry3d& T_W_C, int stride,
-                       eval::PointCloud* cloud) {
+                       PointCloud* cloud) {
   const geometry::PixelRays rays(camera, depth.cols, depth.rows);
   geometry::forEachValidPixel(depth, stride, [&](int u, int v, float z) {
     cloud->points.push_back((T_W_C * rays.point(u, v, z)).cast<float>());
@@ -170,8 +172,8 @@ struct OfflineRunner::Session {
 
 // What the streaming loop gathers from the windows, in the map frame the nodelet would publish.
 struct OfflineRunner::Results {
-  eval::Trajectory estimated, ground_truth;
-  eval::PointCloud cloud, gt_cloud;
+  Trajectory estimated, ground_truth;
+  PointCloud cloud, gt_cloud;
   json intrinsics = json::array(), gt_intrinsics = json::array(), windows = json::array();
   std::vector<eval::OverviewFrame> strip;
   std::size_t strip_every = 1;
@@ -425,7 +427,7 @@ void OfflineRunner::collectFrame(const stream::FrameOutput& f, const Eigen::Isom
   appendWorldPoints(f.depth, f.camera, f.rgb, T_map_C, kCloudStride, &r->cloud);
   r->cloud_ranges.emplace_back(cloud_begin, r->cloud.points.size());
   if (s.mapper) {
-    mapping::PointCloud cloud_C = mapping::depthToPointCloud(f.depth, f.camera, f.rgb, kMapStride);
+    PointCloud cloud_C = mapping::depthToPointCloud(f.depth, f.camera, f.rgb, kMapStride);
     s.mapper->insertKeyframe(f.keyframe_id, cloud_C, T_map_C);
   }
   if (f.index >= 0 && static_cast<std::size_t>(f.index) % r->strip_every == 0 &&
@@ -661,7 +663,7 @@ OfflineRunner::Evaluation OfflineRunner::evaluateTrajectoryAndCloud(const Result
   if (!r.gt_cloud.points.empty() && !r.cloud.points.empty()) {
     // In the ground truth's frame first (the map frame is levelled, the ground truth's is not);
     // evaluateClouds then refines the alignment as before.
-    eval::PointCloud cloud_gt_frame = r.cloud;
+    PointCloud cloud_gt_frame = r.cloud;
     cloud_gt_frame.points = e.overview_points;
     const eval::CloudResult c = eval::evaluateClouds(r.gt_cloud, cloud_gt_frame);
     (*report)["cloud"] = {{"chamfer_l1", c.chamfer_l1},     {"accuracy", c.accuracy},

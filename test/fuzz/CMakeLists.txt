@@ -72,7 +72,6 @@ find_library(CV_BRIDGE cv_bridge REQUIRED)
 find_library(OCTOMAP octomap REQUIRED)
 find_library(OCTOMATH octomath REQUIRED)
 add_library(fuzz_ros STATIC ${SRC}/ros/conversions.cpp ${SRC}/ros/map_conversions.cpp
-                            ${SRC}/core/mapping/point_cloud.cpp
                             ${SRC}/core/mapping/occupied_voxels.cpp)  # map_conversions uses it
 add_dependencies(fuzz_ros fuzz_messages)
 target_include_directories(fuzz_ros PUBLIC ${GEN_DIR} PRIVATE ${SRC}/core/mapping)

@@ -55,7 +55,7 @@ TEST(MapConversionsTest, OrganisedCloudRoundTrips) {
   EXPECT_FLOAT_EQ(cloud.points[0].x(), -1.0f);
   EXPECT_FLOAT_EQ(cloud.points[0].y(), -0.25f);
   EXPECT_FLOAT_EQ(cloud.points[0].z(), 2.0f);
-  EXPECT_EQ(cloud.colors[0], (carve::mapping::Rgb{10, 20, 30}));
+  EXPECT_EQ(cloud.colors[0], (carve::Rgb{10, 20, 30}));
   EXPECT_FLOAT_EQ(cloud.confidence[4], 0.75f);
   EXPECT_EQ(cloud.validate(), "");
   // Stride 2: columns 0 and 2 of row 0 (row 1 is skipped).
@@ -80,9 +80,9 @@ TEST(MapConversionsTest, BigEndianCloudGivesTheSamePoints) {
 }
 
 // fromOrganisedCloud written the plain way (pointOffset and memcpy per point, push_back).
-carve::mapping::PointCloud referenceDecode(const sensor_msgs::PointCloud2& cloud, int stride) {
+carve::PointCloud referenceDecode(const sensor_msgs::PointCloud2& cloud, int stride) {
   const carve::PointCloudLayout layout = checkCloudMessage(cloud);
-  carve::mapping::PointCloud out;
+  carve::PointCloud out;
   auto read = [&](std::size_t offset) {
     float f;
     std::memcpy(&f, &cloud.data[offset], 4);

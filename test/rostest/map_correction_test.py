@@ -103,10 +103,9 @@ class MapCorrectionTest(unittest.TestCase):
             cls.cloud_pub.publish(wall_cloud(stamp, WALL_X - centre[0]))
             cls.stamps.append(stamp)
             time.sleep(0.2)
-        # The nodelet's cloud filter passes a cloud once TF reaches ~tf_timeout_s (0.5 s) past its
-        # stamp (tf2 MessageFilter::setTolerance): one later sample, as a moving camera's TF gives.
-        cls.tf_pub.sendTransform(transform("map", CAMERA_FRAME, base + rospy.Duration(2.0),
-                                           TRUE_CENTRES[-1]))
+        # No TF sample after the last cloud's: a cloud is inserted as soon as TF has its own stamp
+        # (a tolerance past it, as tf2's MessageFilter::setTolerance gives, would hold the last
+        # clouds of a bag forever).
 
     @classmethod
     def on_diagnostics(cls, msg):
@@ -224,13 +223,28 @@ class MapCorrectionTest(unittest.TestCase):
         self.tf_pub.sendTransform(transform("map", CAMERA_FRAME, stamp, claimed))
         time.sleep(0.1)
         self.cloud_pub.publish(wall_cloud(stamp, WALL_X - centre[0]))
-        self.tf_pub.sendTransform(transform("map", CAMERA_FRAME, stamp + rospy.Duration(2.0), claimed))
         wait_for(lambda: self.count("clouds inserted") == len(TRUE_CENTRES) + 1, 30,
                  "the late cloud inserted: %s" % self.diag)
         time.sleep(2.0)
         true_wall, doubled, other = self.wall_layers()
         self.assertEqual((doubled, other), (0, 0), "voxels off the true wall: %s" % self.diag)
         self.assertEqual(self.count("keyframes corrected on arrival"), 1, self.diag)
+        self.assertEqual(self.count("errors caught"), 0, self.diag)
+
+    def test_6_a_cloud_whose_tf_never_comes_is_rejected_after_tf_timeout_s(self):
+        rejected, inserted = self.count("clouds rejected"), self.count("clouds inserted")
+        cloud = wall_cloud(rospy.Time.now(), 1.0)
+        cloud.header.frame_id = "camera_without_tf"
+        started = time.time()
+        self.cloud_pub.publish(cloud)
+        wait_for(lambda: self.count("clouds rejected") == rejected + 1, 20,
+                 "the cloud without TF to be rejected: %s" % self.diag)
+        # ~tf_timeout_s is 0.5 s; diagnostics come once a second.
+        self.assertLess(time.time() - started, 5.0)
+        self.assertIn("camera_without_tf", self.diag.get("last problem", ""), self.diag)
+        self.assertIn("not within tf_timeout_s", self.diag.get("last problem", ""), self.diag)
+        self.assertEqual(self.count("clouds inserted"), inserted)
+        self.assertEqual(self.count("waiting for TF (clouds, corrections)"), 0, self.diag)
         self.assertEqual(self.count("errors caught"), 0, self.diag)
 
 

@@ -22,6 +22,7 @@
 #include "carve_ros/core/common/frame.h"
 #include "carve_ros/ros/carve_params.h"
 #include "carve_ros/ros/health_monitor.h"
+#include "carve_ros/ros/tf_waiter.h"
 
 namespace carve_ros {
 
@@ -47,7 +48,7 @@ struct InputNeeds {
 // otherwise the latest valid CameraInfo is attached. CameraInfo gives K, or P for images
 // rectified by image_proc (~rectified). When a pose is needed the frame waits for TF through
 // tf2's transformable-request callback (what tf2_ros's MessageFilter does), bounded by
-// ~tf_timeout_s.
+// ~tf_timeout_s (TfWaiter).
 // Frames are handed to `on_frame` from the thread that completed them (a subscriber callback
 // or the TF listener); it must be quick (the keyframe gate).
 class InputSynchronizer {
@@ -63,18 +64,9 @@ class InputSynchronizer {
 
   // Unsubscribes and cancels waiting TF requests; no callback runs after it returns.
   void shutdown();
-  // Drops frames whose TF did not come within tf_timeout_s (called from a timer too).
-  void expireWaiting();
   std::string imageTopic() const;
 
  private:
-  struct Waiting {
-    carve::Frame frame;
-    std_msgs::Header header;
-    std::string target, source;
-    ros::WallTime deadline;
-  };
-
   // Entry points: each validates its message and hands it on (to the pairing or onSet).
   void colourIn(const sensor_msgs::ImageConstPtr& image);
   void compressedColourIn(const sensor_msgs::CompressedImageConstPtr& image);
@@ -96,7 +88,6 @@ class InputSynchronizer {
   // Warns (log + diagnostics) once per change of a CameraInfo's unhandled distortion.
   void warnAboutDistortion(const sensor_msgs::CameraInfo& info);
   void completeWithPose(carve::Frame&& frame, const std_msgs::Header& header);
-  void onTransformable(tf2::TransformableRequestHandle request, tf2::TransformableResult result);
   void deliver(carve::Frame&& frame, const std_msgs::Header& header);
   // Counts the dropped message by topic and logs the reason (throttled).
   void drop(const std::string& topic, const std::string& reason);
@@ -136,8 +127,7 @@ class InputSynchronizer {
   std::string distortion_warned_;                         // the distortion last warned about
   std::int64_t next_index_ = 0;
   std::uint64_t images_in_ = 0, paired_ = 0;
-  std::optional<tf2::TransformableCallbackHandle> tf_callback_;
-  std::map<tf2::TransformableRequestHandle, Waiting> waiting_;
+  std::unique_ptr<TfWaiter> tf_waiter_;  // frames waiting for their pose (~tf_timeout_s)
 };
 
 }  // namespace carve_ros

@@ -5,10 +5,10 @@
 #include <std_msgs/Header.h>
 #include <visualization_msgs/MarkerArray.h>
 
+#include "carve_ros/core/common/point_cloud.h"
 #include "carve_ros/core/common/point_cloud_layout.h"
 #include "carve_ros/core/mapping/map_serialization.h"
 #include "carve_ros/core/mapping/occupied_voxels.h"
-#include "carve_ros/core/mapping/point_cloud.h"
 #include "carve_ros/core/mapping/projected_map.h"
 
 // octomap_msgs/Octomap when it was found at build time, else our identical carve_ros/Octomap.
@@ -53,6 +53,6 @@ carve::PointCloudLayout checkCloudMessage(const sensor_msgs::PointCloud2& cloud)
 // row_step, row_step * height <= data size, all in 64 bit); big-endian clouds are swapped.
 // Read through row pointers, without an allocation or a branch per point. Throws only
 // carve::Error, naming the field, for any bad message or a stride < 1.
-carve::mapping::PointCloud fromOrganisedCloud(const sensor_msgs::PointCloud2& cloud, int stride);
+carve::PointCloud fromOrganisedCloud(const sensor_msgs::PointCloud2& cloud, int stride);
 
 }  // namespace carve_ros

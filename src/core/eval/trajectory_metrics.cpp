@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/eval/tum_trajectory.h"
 #include "carve_ros/core/geometry/rotation.h"
 #include "carve_ros/core/geometry/umeyama.h"
 

@@ -6,6 +6,7 @@
 
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/common/log.h"
+#include "carve_ros/core/common/thread_priority.h"
 
 namespace carve::mapping {
 namespace {
@@ -34,6 +35,9 @@ std::string OctomapMapper::Config::validate() const {
   error = store.validate();
   if (!error.empty()) return "store: " + error;
   if (rebuild_batch_scans < 1) return "rebuild_batch_scans = 0, expected >= 1";
+  if (rebuild_nice < 0 || rebuild_nice > 19) {
+    return "rebuild_nice = " + std::to_string(rebuild_nice) + ", expected 0..19";
+  }
   if (rebuild_threads < 0 || rebuild_threads > 256) {
     return "rebuild_threads = " + std::to_string(rebuild_threads) + ", expected 0..256";
   }
@@ -191,6 +195,8 @@ bool OctomapMapper::replay(std::uint64_t begin, std::uint64_t end, std::uint64_t
 }
 
 void OctomapMapper::rebuildLoop() {
+  // Cannot fail for a validated value (a thread may always lower its own priority).
+  if (config_.rebuild_nice > 0) setThreadNice(config_.rebuild_nice);
   std::unique_lock<std::mutex> lock(mutex_);
   while (true) {
     cv_.wait(lock, [this] { return stop_ || rebuild_requested_; });

@@ -437,7 +437,7 @@ void Pipeline::emit(Candidate& c, WindowResult* result) {
   out.keyframe_id = c.keyframe_id;
   out.window_id = c.window_id;
   out.source = c.frame;
-  TrajectoryEntry entry;
+  KeyframePose entry;
   entry.keyframe_id = c.keyframe_id;
   entry.stamp_ns = c.frame.stamp_ns;
   entry.index = c.frame.index;

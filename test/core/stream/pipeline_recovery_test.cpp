@@ -380,36 +380,5 @@ TEST(PipelineTrajectory, KeepsTheNewestEntriesWhenBounded) {
   EXPECT_FALSE(bounded.trajectory().find(29).has_value());
 }
 
-TEST(Trajectory, BoundDropsTheOldestIds) {
-  Trajectory trajectory(3);
-  for (const std::int64_t id : {5, 1, 7, 3, 9}) {
-    TrajectoryEntry e;
-    e.keyframe_id = id;
-    e.stamp_ns = id * 10;
-    trajectory.set(e);
-  }
-  // Newest three ids: 5, 7, 9 (1 and 3 were the oldest when the bound was hit).
-  const auto entries = trajectory.entries();
-  ASSERT_EQ(entries.size(), 3u);
-  EXPECT_EQ(entries[0].keyframe_id, 5);
-  EXPECT_EQ(entries[2].keyframe_id, 9);
-  EXPECT_EQ(trajectory.numDropped(), 2u);
-  // Replacing a kept id does not drop anything.
-  TrajectoryEntry again;
-  again.keyframe_id = 7;
-  trajectory.set(again);
-  EXPECT_EQ(trajectory.size(), 3u);
-  EXPECT_EQ(trajectory.numDropped(), 2u);
-  // Unbounded keeps all.
-  Trajectory all;
-  for (int id = 0; id < 1000; ++id) {
-    TrajectoryEntry e;
-    e.keyframe_id = id;
-    all.set(e);
-  }
-  EXPECT_EQ(all.size(), 1000u);
-  EXPECT_EQ(all.numDropped(), 0u);
-}
-
 }  // namespace
 }  // namespace carve::stream

@@ -49,7 +49,7 @@ RealRun runRedkitchen(const std::filesystem::path& dir, const std::string& corru
 
   RealRun run;
   std::vector<Eigen::Vector3d> est, gt;
-  eval::PointCloud cloud_pred, cloud_gt;
+  PointCloud cloud_pred, cloud_gt;
   const auto take = [&](const std::vector<WindowResult>& results) {
     for (const WindowResult& r : results) {
       if (r.window_id >= 0) ++run.windows;

@@ -10,6 +10,8 @@
 #include <thread>
 #include <utility>
 
+#include "carve_ros/core/common/thread_priority.h"
+
 namespace carve {
 
 // The one producer -> worker hand-off both nodelets use: a bounded drop-oldest queue, one
@@ -27,6 +29,7 @@ class WorkerQueue {
     std::string name;           // for error messages: "CarveNodelet worker"
     std::size_t capacity = 4;   // ordinary items waiting; the oldest is dropped beyond
     double idle_timeout_s = 0;  // 0: no idle handler
+    int nice = 0;               // the worker thread's CPU priority (setThreadNice): 0 unchanged
   };
   using Handler = std::function<void(T&)>;
   using IdleHandler = std::function<void()>;
@@ -111,6 +114,13 @@ class WorkerQueue {
   };
 
   void loop() {
+    if (options_.nice > 0) {
+      const std::string why = setThreadNice(options_.nice);
+      try {
+        if (!why.empty() && on_error_) on_error_(options_.name + ": " + why);
+      } catch (...) {  // as in guarded(): the reporter must not end the thread
+      }
+    }
     bool idle_pending = false;  // an item was handled since the last idle call
     while (true) {
       Slot slot;

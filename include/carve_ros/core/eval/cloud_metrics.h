@@ -3,7 +3,7 @@
 #include <string>
 #include <vector>
 
-#include "carve_ros/core/eval/point_cloud.h"
+#include "carve_ros/core/common/point_cloud.h"
 #include "carve_ros/core/geometry/sim3.h"
 
 namespace carve::eval {

@@ -2,7 +2,7 @@
 
 #include <string>
 
-#include "carve_ros/core/eval/trajectory.h"
+#include "carve_ros/core/common/trajectory.h"
 #include "carve_ros/core/geometry/sim3.h"
 
 namespace carve::eval {

@@ -11,7 +11,7 @@
 
 #include <Eigen/Geometry>
 
-#include "carve_ros/core/mapping/point_cloud.h"
+#include "carve_ros/core/common/point_cloud.h"
 
 namespace carve::mapping {
 

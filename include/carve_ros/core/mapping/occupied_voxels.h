@@ -7,7 +7,7 @@
 #include <octomap/AbstractOccupancyOcTree.h>
 #include <Eigen/Core>
 
-#include "carve_ros/core/mapping/point_cloud.h"
+#include "carve_ros/core/common/point_cloud.h"
 
 namespace carve::mapping {
 

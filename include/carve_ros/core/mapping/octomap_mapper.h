@@ -48,6 +48,7 @@ class OctomapMapper {
     KeyframeCloudStore::Config store;
     std::size_t rebuild_batch_scans = 8;  // keyframes per integrateBatch during a rebuild
     int rebuild_threads = 0;  // threads of the rebuild's integrator; 0 = integrator.num_threads
+    int rebuild_nice = 0;     // the rebuild thread's CPU priority (setThreadNice; 0 unchanged)
     std::string validate() const;
   };
 

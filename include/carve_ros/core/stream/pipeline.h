@@ -13,9 +13,9 @@
 #include "carve_ros/core/stream/frame_buffer.h"
 #include "carve_ros/core/stream/frame_output.h"
 #include "carve_ros/core/stream/frame_output_builder.h"
+#include "carve_ros/core/stream/keyframe_pose_store.h"
 #include "carve_ros/core/stream/keyframe_selector.h"
 #include "carve_ros/core/stream/metric_scale.h"
-#include "carve_ros/core/stream/trajectory.h"
 #include "carve_ros/core/stream/window_aligner.h"
 #include "carve_ros/core/stream/window_engine.h"
 #include "carve_ros/core/stream/window_scheduler.h"
@@ -135,7 +135,7 @@ class Pipeline {
   ScaleEstimate scale() const { return scale_.estimate(); }
   // Emitted keyframe poses in chain units; multiply translations by scale().scale for output.
   // The newest max_trajectory_length entries when that is > 0.
-  const Trajectory& trajectory() const { return trajectory_; }
+  const KeyframePoseStore& trajectory() const { return trajectory_; }
   const Config& config() const { return config_; }
 
  private:
@@ -170,7 +170,7 @@ class Pipeline {
   WindowAligner aligner_;
   FrameOutputBuilder builder_;
   MetricScaleEstimator scale_;
-  Trajectory trajectory_;
+  KeyframePoseStore trajectory_;
 
   std::map<std::int64_t, AnchorFrame> anchors_;  // last accepted window's frames, global
   std::map<std::int64_t, Candidate> held_;       // outputs waiting for the next window

@@ -8,7 +8,7 @@
 #include <octomap/ColorOcTree.h>
 #include <octomap/OcTree.h>
 
-#include "carve_ros/core/mapping/point_cloud.h"
+#include "carve_ros/core/common/point_cloud.h"
 #include "internal/voxel_code.h"
 
 namespace carve::mapping::internal {

@@ -1,24 +1,22 @@
 #pragma once
 
+#include <cstddef>
 #include <filesystem>
 #include <string>
 #include <utility>
 #include <vector>
 
-#include <Eigen/Geometry>
+#include "carve_ros/core/common/trajectory.h"
 
+// The TUM RGB-D benchmark's trajectory tools on carve::Trajectory: its file format and its
+// associate.py.
 namespace carve::eval {
-
-// One pose of a trajectory: camera-to-world at a time stamp (seconds, as in TUM files).
-struct StampedPose {
-  double stamp_s = 0.0;
-  Eigen::Isometry3d T_W_C = Eigen::Isometry3d::Identity();
-};
-using Trajectory = std::vector<StampedPose>;
 
 // TUM format: "timestamp tx ty tz qx qy qz qw" per line, '#' comments. Throws carve::Error
 // naming the file and line on malformed input; the result is sorted by stamp.
 Trajectory readTumTrajectory(const std::filesystem::path& file);
+// The one TUM writer: a '#' header line, then stamps as formatTumStamp, the rest with 9 decimals
+// and qw >= 0.
 void writeTumTrajectory(const std::filesystem::path& file, const Trajectory& trajectory);
 // A stamp as writeTumTrajectory writes it (seconds, 6 decimals): what reports quote to match
 // trajectory.tum lines exactly.

@@ -1,20 +1,10 @@
 #pragma once
 
-#include <array>
-#include <cstdint>
 #include <filesystem>
-#include <vector>
 
-#include <Eigen/Core>
+#include "carve_ros/core/common/point_cloud.h"
 
 namespace carve::eval {
-
-// A plain point cloud: xyz (metres), optional colour (empty or one per point).
-struct PointCloud {
-  std::vector<Eigen::Vector3f> points;
-  std::vector<std::array<std::uint8_t, 3>> colors;
-  bool hasColors() const { return !colors.empty() && colors.size() == points.size(); }
-};
 
 enum class PlyFormat { kAscii, kBinaryLittleEndian };
 
@@ -22,6 +12,8 @@ enum class PlyFormat { kAscii, kBinaryLittleEndian };
 // other vertex properties and other elements are skipped. ascii and binary_little_endian.
 // Throws carve::Error naming the file on anything else or on truncation.
 PointCloud readPly(const std::filesystem::path& file);
+// x, y, z as float, plus red, green, blue when the cloud has one colour per point (a cloud whose
+// colours do not match its points is written without them); confidence is not written.
 void writePly(const std::filesystem::path& file, const PointCloud& cloud,
               PlyFormat format = PlyFormat::kBinaryLittleEndian);
 

@@ -1,4 +1,4 @@
-#include "carve_ros/core/eval/point_cloud.h"
+#include "carve_ros/core/eval/ply.h"
 
 #include <cstring>
 #include <fstream>
@@ -168,7 +168,8 @@ PointCloud readPly(const std::filesystem::path& file) {
 void writePly(const std::filesystem::path& file, const PointCloud& cloud, PlyFormat format) {
   std::ofstream out(file, std::ios::binary);
   if (!out) throw Error("cannot write point cloud " + file.string());
-  const bool colored = cloud.hasColors();
+  // Colours only when there is one per point (never reads past `colors`).
+  const bool colored = cloud.hasColors() && cloud.colors.size() == cloud.points.size();
   out << "ply\nformat " << (format == PlyFormat::kAscii ? "ascii" : "binary_little_endian")
       << " 1.0\n"
       << "element vertex " << cloud.points.size() << "\n"

@@ -1,4 +1,4 @@
-#include "carve_ros/core/eval/trajectory.h"
+#include "carve_ros/core/eval/tum_trajectory.h"
 
 #include <algorithm>
 #include <cmath>
