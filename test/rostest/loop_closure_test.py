@@ -202,11 +202,12 @@ class LoopClosureTest(unittest.TestCase):
         self.assertGreater(int(octo["keyframes re-posed"]), 0)
         self.assertEqual(octo["corrections rejected"], "0")
         self.assertEqual(raw["corrections applied"], "0")
-        # The same clouds in both (a cloud the ROS subscription dropped on a loaded machine may
-        # differ: a few of 300, each adding little to a map that revisits its first turn).
+        # Every cloud received is inserted in both (each waits for TF at its own stamp only, so
+        # the last ones of the bag too; the subscription is as deep as the integration queue).
         inserted = (int(octo["clouds inserted"]), int(raw["clouds inserted"]))
+        received = (int(octo["clouds received"]), int(raw["clouds received"]))
+        self.assertEqual(inserted, received)
         self.assertGreaterEqual(min(inserted), 285, inserted)
-        self.assertLessEqual(abs(inserted[0] - inserted[1]), 5, inserted)
         self.assertLess(int(octo["occupied voxels"]), int(raw["occupied voxels"]))
 
     def test_4_diagnostics_count_the_loops(self):

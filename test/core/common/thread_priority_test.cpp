@@ -1,7 +1,8 @@
 #include "carve_ros/core/common/thread_priority.h"
 
-#include <atomic>
+#include <algorithm>
 #include <future>
+#include <optional>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -11,18 +12,27 @@
 namespace carve {
 namespace {
 
+// A nice value above the test's own (which may itself run niced), or none when it is at 19.
+std::optional<int> lowerThanNow() {
+  const int now = threadNice();
+  if (now >= 19) return std::nullopt;
+  return std::min(now + 5, 19);
+}
+
 TEST(ThreadPriority, SetsTheCallingThreadOnlyAndThreadsItStartsInherit) {
   const int before = threadNice();
+  const auto target = lowerThanNow();
+  if (!target) GTEST_SKIP() << "the test runs at nice 19: no lower priority to set";
   int in_thread = -1, in_child = -1;
   std::string why;
   std::thread([&] {
-    why = setThreadNice(before + 5);
+    why = setThreadNice(*target);
     in_thread = threadNice();
     std::thread([&] { in_child = threadNice(); }).join();
   }).join();
   EXPECT_EQ(why, "");
-  EXPECT_EQ(in_thread, before + 5);
-  EXPECT_EQ(in_child, before + 5);
+  EXPECT_EQ(in_thread, *target);
+  EXPECT_EQ(in_child, *target);
   EXPECT_EQ(threadNice(), before);  // per thread, not per process
 }
 
@@ -32,10 +42,12 @@ TEST(ThreadPriority, RejectsValuesOutsideTheRangeNamingIt) {
 }
 
 TEST(ThreadPriority, WorkerQueueRunsItsHandlerAtTheNiceItWasGiven) {
+  const auto target = lowerThanNow();
+  if (!target) GTEST_SKIP() << "the test runs at nice 19: no lower priority to set";
   std::promise<int> seen;
   WorkerQueue<int>::Options options;
   options.name = "niced worker";
-  options.nice = threadNice() + 7;
+  options.nice = *target;
   WorkerQueue<int> queue(
       options, [&](int&) { seen.set_value(threadNice()); },
       [](const std::string& what) { ADD_FAILURE() << what; });
