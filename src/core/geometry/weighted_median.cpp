@@ -8,11 +8,14 @@
 #include <utility>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/geometry/order_statistics.h"
 
 namespace carve::geometry {
 
 namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+// Below this many values nth_element is as fast as bucketing.
+constexpr std::size_t kSelectFrom = 1024;
 }  // namespace
 
 double median(std::vector<double> values) { return medianInPlace(values); }
@@ -21,6 +24,23 @@ double medianInPlace(std::vector<double>& values) {
   if (values.empty()) return kNaN;
   const std::size_t n = values.size();
   const std::size_t mid = n / 2;
+  if (n > kSelectFrom) {
+    // By bucketed selection (the same value, a few linear passes instead of nth_element's
+    // ~0.5 ms on a window's ~50k residuals); non-finite values and zero results as below.
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    bool finite = true;
+    for (const double v : values) {
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+      finite = finite && std::isfinite(v);
+    }
+    thread_local SelectBuffers<double> buffers;  // per thread, as large as its largest input
+    double lower = 0.0, upper = 0.0;
+    const std::size_t k = n % 2 == 1 ? mid : mid - 1;
+    if (finite && selectPair(values.data(), n, k, lo, hi, &buffers, &lower, &upper)) {
+      return n % 2 == 1 ? lower : 0.5 * (lower + upper);
+    }
+  }
   std::nth_element(values.begin(), values.begin() + mid, values.end());
   const double upper = values[mid];
   if (n % 2 == 1) return upper;

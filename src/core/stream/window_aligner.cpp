@@ -2,12 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <sstream>
 #include <utility>
 
 #include "carve_ros/core/common/enum_names.h"
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/geometry/order_statistics.h"
 #include "carve_ros/core/geometry/robust_sim3.h"
 #include "carve_ros/core/geometry/rotation.h"
 #include "carve_ros/core/geometry/unprojection.h"
@@ -77,26 +80,51 @@ struct WindowAlignerWorkspace {
   std::vector<double> weight;
   std::vector<double> ratio;  // global depth / window depth
   std::vector<double> depth_global;
-  std::vector<double> scratch;   // medians
+  std::vector<double> scratch;  // medians
+  geometry::SelectBuffers<double> select;
   std::vector<RatioItem> order;  // SortedRatios
+  std::vector<std::uint64_t> order_keys[2];
   std::vector<char> inlier;
   geometry::RobustSim3Workspace fit[2];  // the first fit and the refit
 };
 
 namespace {
 
+// geometry::median(values), by selection; lo and hi: the least and greatest value.
+double medianOf(const std::vector<double>& values, double lo, double hi,
+                geometry::SelectBuffers<double>* buffers) {
+  const std::size_t n = values.size();
+  if (n == 0) return std::numeric_limits<double>::quiet_NaN();
+  // Odd: the middle value; even: the mean of the two middle ones.
+  const std::size_t k = n % 2 == 1 ? n / 2 : n / 2 - 1;
+  double low = 0.0, high = 0.0;
+  if (!geometry::selectPair(values.data(), n, k, lo, hi, buffers, &low, &high)) {
+    return geometry::median(values);
+  }
+  return n % 2 == 1 ? low : 0.5 * (low + high);
+}
+
 double medianConfidence(const cv::Mat& conf, const cv::Mat& depth, int stride,
-                        std::vector<double>* scratch) {
-  std::vector<double>& values = *scratch;
-  values.clear();
+                        WindowAlignerWorkspace* ws) {
+  std::vector<double>& values = ws->scratch;
+  values.resize(static_cast<std::size_t>((conf.rows + stride - 1) / stride) *
+                static_cast<std::size_t>((conf.cols + stride - 1) / stride));
+  std::size_t n = 0;
+  float lo = std::numeric_limits<float>::infinity(), hi = -lo;
   for (int v = 0; v < conf.rows; v += stride) {
     const float* c = conf.ptr<float>(v);
     const float* d = depth.ptr<float>(v);
     for (int u = 0; u < conf.cols; u += stride) {
-      if (geometry::validDepth(d[u]) && std::isfinite(c[u])) values.push_back(c[u]);
+      // Written always, kept when taken: no branch to mispredict.
+      const bool take = geometry::validDepth(d[u]) && std::isfinite(c[u]);
+      values[n] = c[u];
+      n += take ? 1 : 0;
+      lo = std::min(lo, take ? c[u] : lo);
+      hi = std::max(hi, take ? c[u] : hi);
     }
   }
-  return geometry::medianInPlace(values);
+  values.resize(n);
+  return medianOf(values, lo, hi, &ws->select);
 }
 
 // Views of the workspace's correspondences.
@@ -149,47 +177,49 @@ Correspondences collect(const std::vector<AnchorFrame>& anchors,
                         const std::vector<engine::FramePrediction>& shared,
                         const WindowAlignerConfig& config, WindowAlignerWorkspace* ws) {
   const int stride = config.pixel_stride;
-  // Counted first, then written in place at the final size.
-  std::vector<std::pair<double, double>> min_conf(anchors.size());
-  Eigen::Index count = 0;
+  std::size_t bound = 0;  // sampled pixels: at least as many as correspondences
   for (std::size_t j = 0; j < anchors.size(); ++j) {
-    const AnchorFrame& a = anchors[j];
-    const engine::FramePrediction& p = shared[j];
-    checkFrame(a, p, j);
-    min_conf[j] = {config.min_relative_confidence *
-                       medianConfidence(a.confidence, a.depth, stride, &ws->scratch),
-                   config.min_relative_confidence *
-                       medianConfidence(p.depth_conf, p.depth, stride, &ws->scratch)};
-    forEachCorrespondence(a, p, stride, min_conf[j].first, min_conf[j].second,
-                          [&](int, int, float, float, float, float) { ++count; });
+    checkFrame(anchors[j], shared[j], j);
+    const cv::Mat& depth = anchors[j].depth;
+    bound += static_cast<std::size_t>((depth.rows + stride - 1) / stride) *
+             static_cast<std::size_t>((depth.cols + stride - 1) / stride);
   }
-  const auto size = static_cast<std::size_t>(count);
-  ws->src.resize(3 * size);
-  ws->dst.resize(3 * size);
-  ws->weight.resize(size);
-  ws->ratio.resize(size);
-  ws->depth_global.resize(size);
+  // Written in place (one pass over the pixels), then cut to the count.
+  ws->src.resize(3 * bound);
+  ws->dst.resize(3 * bound);
+  ws->weight.resize(bound);
+  ws->ratio.resize(bound);
+  ws->depth_global.resize(bound);
   double* src = ws->src.data();
   double* dst = ws->dst.data();
   std::size_t n = 0;
   for (std::size_t j = 0; j < anchors.size(); ++j) {
     const AnchorFrame& a = anchors[j];
-    const Eigen::Isometry3d T_L_C = geometry::poseFromCameraFromWorld(shared[j].T_C_W);
+    const engine::FramePrediction& p = shared[j];
+    const double min_a =
+        config.min_relative_confidence * medianConfidence(a.confidence, a.depth, stride, ws);
+    const double min_p =
+        config.min_relative_confidence * medianConfidence(p.depth_conf, p.depth, stride, ws);
+    const Eigen::Isometry3d T_L_C = geometry::poseFromCameraFromWorld(p.T_C_W);
+    // The same rays (the anchor's intrinsics) for both windows: each window's own FoV estimate
+    // differs by a few percent, which would otherwise bend the scale.
+    const geometry::PixelRays rays(a.camera, a.depth.cols, a.depth.rows);
     forEachCorrespondence(
-        a, shared[j], stride, min_conf[j].first, min_conf[j].second,
-        [&](int u, int v, float da, float dp, float ca, float cp) {
-          // The same ray (the anchor's intrinsics) for both windows: each
-          // window's own FoV estimate differs by a few percent, which would
-          // otherwise bend the scale.
-          const Eigen::Vector3d ray = a.camera.ray(u, v);
-          Eigen::Map<Eigen::Vector3d>(dst + 3 * n) = a.T_W_C * (static_cast<double>(da) * ray);
-          Eigen::Map<Eigen::Vector3d>(src + 3 * n) = T_L_C * (static_cast<double>(dp) * ray);
+        a, p, stride, min_a, min_p, [&](int u, int v, float da, float dp, float ca, float cp) {
+          Eigen::Map<Eigen::Vector3d>(dst + 3 * n) = a.T_W_C * rays.point(u, v, da);
+          Eigen::Map<Eigen::Vector3d>(src + 3 * n) = T_L_C * rays.point(u, v, dp);
           ws->weight[n] = std::sqrt(static_cast<double>(ca) * cp);
           ws->ratio[n] = static_cast<double>(da) / dp;
           ws->depth_global[n] = da;
           ++n;
         });
   }
+  ws->src.resize(3 * n);
+  ws->dst.resize(3 * n);
+  ws->weight.resize(n);
+  ws->ratio.resize(n);
+  ws->depth_global.resize(n);
+  const auto count = static_cast<Eigen::Index>(n);
   return Correspondences{Eigen::Map<const Eigen::Matrix3Xd>(src, 3, count),
                          Eigen::Map<const Eigen::Matrix3Xd>(dst, 3, count),
                          Eigen::Map<const Eigen::VectorXd>(ws->weight.data(), count)};
@@ -201,17 +231,43 @@ Correspondences collect(const std::vector<AnchorFrame>& anchors,
 // (ratio, weight, index) items in one array: a window has ~50k correspondences.
 class SortedRatios {
  public:
-  // items: a buffer it fills.
+  // items: a buffer it fills; keys, scratch: buffers it may use.
   SortedRatios(const std::vector<double>& ratio, const std::vector<double>& weight,
-               std::vector<RatioItem>* items)
+               std::vector<RatioItem>* items, std::vector<std::uint64_t>* keys,
+               std::vector<std::uint64_t>* scratch)
       : ratio_(ratio), weight_(weight), items_(*items) {
-    items_.clear();
+    // (upper 32 bits of the ratio, index) of the used inputs, in input order.
+    keys->clear();
+    bool positive = true;
     for (std::size_t i = 0; i < ratio.size(); ++i) {
-      if (used(i)) items_.push_back({ratio[i], weight[i], static_cast<int>(i)});
+      if (!used(i)) continue;
+      keys->push_back(static_cast<std::uint64_t>(high(ratio[i])) << 32 | i);
+      positive = positive && ratio[i] > 0.0;
     }
-    std::sort(items_.begin(), items_.end(), [](const RatioItem& a, const RatioItem& b) {
+    const auto before = [](const RatioItem& a, const RatioItem& b) {
       return a.ratio < b.ratio || (a.ratio == b.ratio && a.weight < b.weight);
-    });
+    };
+    // Depth ratios are > 0: their bits order as they do. A radix sort of the keys on the upper
+    // 32 bits (sign, exponent, 20 mantissa bits) takes a fifth of std::sort's time; the few
+    // runs that tie there are then sorted in full, by (ratio, weight). Items that tie on both
+    // are interchangeable (the medians read only ratio and weight, and a kept item's values are
+    // the same whichever of them comes first).
+    if (positive) radixSortOnHigh(keys, scratch);
+    items_.resize(keys->size());
+    for (std::size_t j = 0; j < keys->size(); ++j) {
+      const std::uint32_t i = static_cast<std::uint32_t>((*keys)[j]);
+      items_[j] = {ratio[i], weight[i], static_cast<int>(i)};
+    }
+    if (!positive) {
+      std::sort(items_.begin(), items_.end(), before);
+      return;
+    }
+    for (std::size_t j = 0; j + 1 < keys->size();) {
+      std::size_t end = j + 1;
+      while (end < keys->size() && ((*keys)[end] >> 32) == ((*keys)[j] >> 32)) ++end;
+      if (end - j > 1) std::sort(items_.begin() + j, items_.begin() + end, before);
+      j = end;
+    }
   }
 
   // Weighted median over the correspondences i with keep[i] (all when keep is empty).
@@ -236,6 +292,39 @@ class SortedRatios {
   }
 
  private:
+  // The upper 32 bits of a double.
+  static std::uint32_t high(double x) {
+    std::uint64_t bits;
+    std::memcpy(&bits, &x, sizeof(bits));
+    return static_cast<std::uint32_t>(bits >> 32);
+  }
+
+  // Stable LSD radix sort of keys on their upper 32 bits (11 bits a pass), skipping the passes
+  // where every key has the same digit.
+  static void radixSortOnHigh(std::vector<std::uint64_t>* keys,
+                              std::vector<std::uint64_t>* scratch) {
+    constexpr int kBits = 11, kDigits = 1 << kBits, kPasses = (32 + kBits - 1) / kBits;
+    const auto digit = [](std::uint64_t key, int pass) {
+      return static_cast<std::size_t>((key >> (32 + pass * kBits)) & (kDigits - 1));
+    };
+    std::vector<std::uint32_t> counts(static_cast<std::size_t>(kPasses) * kDigits, 0);
+    for (const std::uint64_t key : *keys) {
+      for (int pass = 0; pass < kPasses; ++pass) ++counts[pass * kDigits + digit(key, pass)];
+    }
+    scratch->resize(keys->size());
+    std::vector<std::uint64_t>* from = keys;
+    std::vector<std::uint64_t>* to = scratch;
+    for (int pass = 0; pass < kPasses; ++pass) {
+      std::uint32_t* count = &counts[pass * kDigits];
+      if (std::find(count, count + kDigits, keys->size()) != count + kDigits) continue;
+      std::uint32_t offset = 0;
+      for (int d = 0; d < kDigits; ++d) offset += std::exchange(count[d], offset);
+      for (const std::uint64_t key : *from) (*to)[count[digit(key, pass)]++] = key;
+      std::swap(from, to);
+    }
+    if (from != keys) keys->swap(*from);
+  }
+
   // The inputs geometry::weightedMedian keeps.
   bool used(std::size_t i) const {
     const double w = weight_[i];
@@ -323,9 +412,13 @@ AlignmentReport WindowAligner::align(const std::vector<AnchorFrame>& anchors,
   const auto& dst = c.dst;
   const auto& prior = c.weight;
   const std::vector<double>& depth_global = ws.depth_global;
-  ws.scratch.assign(depth_global.begin(), depth_global.end());
-  const double median_depth = geometry::medianInPlace(ws.scratch);
-  const SortedRatios ratios(ws.ratio, ws.weight, &ws.order);
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (const double d : depth_global) {
+    lo = std::min(lo, d);
+    hi = std::max(hi, d);
+  }
+  const double median_depth = medianOf(depth_global, lo, hi, &ws.select);
+  const SortedRatios ratios(ws.ratio, ws.weight, &ws.order, &ws.order_keys[0], &ws.order_keys[1]);
   const double s0 = ratios.median({});
   if (!(s0 > 0.0) || !std::isfinite(s0)) {
     report.reason = "no valid depth ratio";

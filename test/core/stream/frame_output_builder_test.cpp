@@ -1,9 +1,20 @@
 #include "carve_ros/core/stream/frame_output_builder.h"
 
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <random>
+#include <vector>
+
 #include <gtest/gtest.h>
 
+#include <opencv2/imgproc.hpp>
+
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/geometry/depth_consistency.h"
+#include "carve_ros/core/geometry/rotation.h"
 #include "carve_ros/core/geometry/unprojection.h"
+#include "carve_ros/core/geometry/weighted_median.h"
 
 namespace carve::stream {
 namespace {
@@ -131,6 +142,180 @@ TEST(FrameOutputBuilder, OriginalResolutionMatchesANearestNeighbourRemap) {
     }
   }
   EXPECT_GT(compared, 4000);
+}
+
+// A window frame with everything the output pass must handle: holes (NaN, 0, negative and
+// infinite depth), non-finite confidences, point-head values on both sides of the consistency
+// tolerance and NaN ones, a posed camera, a width that is no multiple of four.
+engine::FramePrediction awkwardPrediction(std::uint32_t seed, float conf_lo, float conf_hi) {
+  engine::FramePrediction p = croppedPrediction();
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> depth(0.5f, 6.0f), conf(conf_lo, conf_hi), off(0.9f, 1.1f),
+      unit(-1.0f, 1.0f);
+  const float kNaN = std::numeric_limits<float>::quiet_NaN();
+  const float kInf = std::numeric_limits<float>::infinity();
+  for (int v = 0; v < p.depth.rows; ++v) {
+    for (int u = 0; u < p.depth.cols; ++u) {
+      const std::uint32_t r = rng() % 100;
+      p.depth.at<float>(v, u) = r == 0   ? kNaN
+                                : r == 1 ? 0.0f
+                                : r == 2 ? -1.0f
+                                : r == 3 ? kInf
+                                         : depth(rng);
+      p.depth_conf.at<float>(v, u) = r == 4 ? kNaN : r == 5 ? kInf : conf(rng);
+    }
+  }
+  Eigen::Isometry3d T_W_C = Eigen::Isometry3d::Identity();
+  T_W_C.linear() = geometry::rotationFromAxisAngle(Eigen::Vector3d(0.2, -0.4, 0.1));
+  T_W_C.translation() = Eigen::Vector3d(0.5, -0.3, 1.2);
+  p.T_C_W = geometry::cameraFromWorldFromPose(T_W_C);
+  p.world_points = geometry::unprojectDepth(p.depth, p.camera, T_W_C);
+  for (int v = 0; v < p.depth.rows; ++v) {
+    for (int u = 0; u < p.depth.cols; ++u) {
+      cv::Vec3f& b = p.world_points.at<cv::Vec3f>(v, u);
+      const float d = p.depth.at<float>(v, u);
+      if (!geometry::validDepth(d)) {
+        b = cv::Vec3f(unit(rng), unit(rng), unit(rng));
+        continue;
+      }
+      // Moved by 0.9-1.1 times the 5 % tolerance: about half the pixels agree.
+      Eigen::Vector3f dir(unit(rng), unit(rng), unit(rng));
+      dir.normalize();
+      for (int c = 0; c < 3; ++c) b[c] += dir[c] * off(rng) * 0.05f * d;
+      if (rng() % 200 == 0) b[rng() % 3] = kNaN;
+    }
+  }
+  return p;
+}
+
+// The same outputs computed the straightforward way, one concern at a time, from the
+// documented rules.
+struct Straightforward {
+  cv::Mat depth, mask, consistency, rgb;
+  double threshold = 0.0, mean_confidence = 0.0, consistent_fraction = 0.0;
+};
+
+Straightforward straightforward(const Frame& frame, const engine::FramePrediction& p,
+                                const FrameOutputConfig& config, float to_output) {
+  Straightforward s;
+  std::vector<double> sample;  // valid pixels with even u and v
+  double sum = 0.0;
+  int n_valid = 0, n_consistent = 0;
+  for (int v = 0; v < p.depth.rows; ++v) {
+    for (int u = 0; u < p.depth.cols; ++u) {
+      const float d = p.depth.at<float>(v, u), c = p.depth_conf.at<float>(v, u);
+      if (!geometry::validDepth(d) || !std::isfinite(c)) continue;
+      if (u % 2 == 0 && v % 2 == 0) sample.push_back(c);
+      sum += c;
+      ++n_valid;
+    }
+  }
+  if (config.threshold_mode == ConfidenceThreshold::kAbsolute) {
+    s.threshold = config.confidence_threshold;
+  } else {
+    s.threshold = config.confidence_threshold <= 0.0 || sample.empty()
+                      ? -std::numeric_limits<double>::infinity()
+                      : geometry::percentile(sample, config.confidence_threshold);
+  }
+  s.consistency = p.world_points.empty()
+                      ? cv::Mat(p.depth.size(), CV_8UC1, cv::Scalar(255))
+                      : geometry::depthPointConsistency(p.depth, p.camera,
+                                                        geometry::poseFromCameraFromWorld(p.T_C_W),
+                                                        p.world_points, config.consistency);
+  s.mask = cv::Mat(p.depth.size(), CV_8UC1);
+  s.depth = cv::Mat(p.depth.size(), CV_32FC1);
+  for (int v = 0; v < p.depth.rows; ++v) {
+    for (int u = 0; u < p.depth.cols; ++u) {
+      const float d = p.depth.at<float>(v, u), c = p.depth_conf.at<float>(v, u);
+      const bool valid = geometry::validDepth(d);
+      const bool agrees = s.consistency.at<std::uint8_t>(v, u) == 255;
+      n_consistent += valid && agrees ? 1 : 0;
+      const bool keep =
+          valid && c >= static_cast<float>(s.threshold) && (!config.use_consistency || agrees);
+      s.mask.at<std::uint8_t>(v, u) = keep ? 255 : 0;
+      s.depth.at<float>(v, u) = valid && (keep || !config.mask_depth)
+                                    ? d * to_output
+                                    : std::numeric_limits<float>::quiet_NaN();
+    }
+  }
+  s.mean_confidence = n_valid > 0 ? sum / n_valid : 0.0;
+  s.consistent_fraction = n_valid > 0 ? static_cast<double>(n_consistent) / n_valid : 1.0;
+  // The source image at the network pixels: x = (u + offset_x) / scale_x (same for y).
+  const engine::PreprocessInfo& pre = p.preprocess;
+  cv::Mat map_x(p.depth.size(), CV_32FC1), map_y(p.depth.size(), CV_32FC1);
+  for (int v = 0; v < p.depth.rows; ++v) {
+    for (int u = 0; u < p.depth.cols; ++u) {
+      map_x.at<float>(v, u) = static_cast<float>(
+          (u + pre.offset_x) / (static_cast<double>(pre.resized_width) / pre.original_width));
+      map_y.at<float>(v, u) = static_cast<float>(
+          (v + pre.offset_y) / (static_cast<double>(pre.resized_height) / pre.original_height));
+    }
+  }
+  cv::remap(frame.rgb, s.rgb, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+            cv::Scalar(255, 255, 255));
+  return s;
+}
+
+bool sameBytes(const cv::Mat& a, const cv::Mat& b) {
+  if (a.size() != b.size() || a.type() != b.type()) return false;
+  for (int v = 0; v < a.rows; ++v) {
+    if (std::memcmp(a.ptr(v), b.ptr(v), a.cols * a.elemSize()) != 0) return false;
+  }
+  return true;
+}
+
+// The builder fuses these into two passes (four pixels at a time, a bucketed percentile, a
+// lane-parallel confidence sum); what it publishes must stay the straightforward result, byte
+// for byte, for every configuration.
+TEST(FrameOutputBuilder, PublishesExactlyTheStraightforwardResult) {
+  Frame frame;
+  frame.rgb = cv::Mat(480, 640, CV_8UC3);
+  cv::randu(frame.rgb, 0, 256);
+  struct Case {
+    const char* name;
+    FrameOutputConfig config;
+    float conf_lo, conf_hi;  // (1e-3, 1e6): fine fractions whose lane sums could round
+    bool points;
+  };
+  std::vector<Case> cases(7);
+  cases[0] = {"default", {}, 1.0f, 10.0f, true};
+  cases[1] = {"absolute", {}, 1.0f, 10.0f, true};
+  cases[1].config.threshold_mode = ConfidenceThreshold::kAbsolute;
+  cases[1].config.confidence_threshold = 4.5;
+  cases[2] = {"no consistency, unmasked depth", {}, 1.0f, 10.0f, true};
+  cases[2].config.use_consistency = false;
+  cases[2].config.mask_depth = false;
+  cases[3] = {"no point head", {}, 1.0f, 10.0f, false};
+  cases[4] = {"wide confidences", {}, 1e-3f, 1e6f, true};
+  cases[4].config.confidence_threshold = 55.0;
+  cases[5] = {"percentile 0", {}, 1.0f, 10.0f, true};
+  cases[5].config.confidence_threshold = 0.0;
+  cases[6] = {"percentile 99.9", {}, 1.0f, 3.0f, true};
+  cases[6].config.confidence_threshold = 99.9;
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    const FrameOutputBuilder builder(c.config);
+    ScaleEstimate scale;
+    scale.scale = 1.7;
+    for (std::uint32_t seed = 1; seed <= 3; ++seed) {
+      engine::FramePrediction p = awkwardPrediction(seed, c.conf_lo, c.conf_hi);
+      if (!c.points) p.world_points = cv::Mat();
+      const FrameOutput out = builder.build(frame, p, Eigen::Isometry3d::Identity(), 0.6, scale);
+      const Straightforward s =
+          straightforward(frame, p, c.config, static_cast<float>(0.6 * scale.scale));
+      EXPECT_EQ(out.confidence_threshold, s.threshold);
+      EXPECT_EQ(out.mean_confidence, s.mean_confidence);
+      EXPECT_EQ(out.consistent_fraction, s.consistent_fraction);
+      EXPECT_TRUE(sameBytes(out.consistency, s.consistency));
+      EXPECT_TRUE(sameBytes(out.mask, s.mask));
+      EXPECT_TRUE(sameBytes(out.depth, s.depth));
+      EXPECT_TRUE(sameBytes(out.rgb, s.rgb));
+      EXPECT_TRUE(sameBytes(out.confidence, p.depth_conf));
+      // Not a degenerate case: both kinds of pixel are there.
+      EXPECT_GT(cv::countNonZero(out.mask), 20);
+      EXPECT_LT(cv::countNonZero(out.mask), out.mask.rows * out.mask.cols - 1000);
+    }
+  }
 }
 
 TEST(FrameOutputBuilder, RejectsBadConfig) {

@@ -1,11 +1,16 @@
 #include "carve_ros/core/stream/window_aligner.h"
 
+#include <cmath>
+#include <limits>
 #include <random>
 #include <tuple>
 
 #include <gtest/gtest.h>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/geometry/rotation.h"
+#include "carve_ros/core/geometry/unprojection.h"
+#include "carve_ros/core/geometry/weighted_median.h"
 #include "synthetic_scene.h"
 
 namespace carve::stream {
@@ -227,6 +232,76 @@ TEST(WindowAligner, RejectsImplausibleWindowsWithAReason) {
   EXPECT_FALSE(r.ok);
   EXPECT_NE(r.reason.find("too few correspondences"), std::string::npos) << r.reason;
   EXPECT_THROW(aligner.align(anchors, {right.frames[0]}), Error);
+}
+
+// The scale of kMedianScalePoses is the weighted median of the depth ratios of the pixels both
+// windows trust, as geometry::weightedMedian defines it. The aligner sorts ~50k ratios by radix
+// and selects its medians by bucketing; quantised depths make ties in ratio (ordered by weight)
+// common, and the result must still be that median exactly, over the same correspondences.
+TEST(WindowAligner, ScaleIsExactlyTheWeightedMedianOfTheTrustedRatios) {
+  const int w = 258, h = 194;
+  const geometry::PinholeCamera camera{200.0, 200.0, 129.0, 97.0, w, h};
+  std::mt19937 rng(17);
+  std::uniform_int_distribution<int> level(4, 40);
+  std::uniform_real_distribution<float> conf(1.0f, 10.0f);
+  std::vector<AnchorFrame> anchors(3);
+  std::vector<engine::FramePrediction> shared(3);
+  for (int j = 0; j < 3; ++j) {
+    AnchorFrame& a = anchors[j];
+    engine::FramePrediction& p = shared[j];
+    a.keyframe_id = j;
+    a.camera = p.camera = camera;
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.translation() = Eigen::Vector3d(0.1 * j, 0.0, 0.0);
+    a.T_W_C = T;
+    p.T_C_W = geometry::cameraFromWorldFromPose(T);
+    a.depth = cv::Mat(h, w, CV_32FC1);
+    p.depth = cv::Mat(h, w, CV_32FC1);
+    a.confidence = cv::Mat(h, w, CV_32FC1);
+    p.depth_conf = cv::Mat(h, w, CV_32FC1);
+    for (int v = 0; v < h; ++v) {
+      for (int u = 0; u < w; ++u) {
+        p.depth.at<float>(v, u) = 0.25f * level(rng);
+        a.depth.at<float>(v, u) = 0.5f * level(rng);           // ratios from a few hundred levels
+        a.confidence.at<float>(v, u) = std::round(conf(rng));  // tied weights too
+        p.depth_conf.at<float>(v, u) = conf(rng);
+      }
+    }
+    a.depth.at<float>(5, 8) = std::numeric_limits<float>::quiet_NaN();
+  }
+  WindowAlignerConfig config;
+  config.method = AlignMethod::kMedianScalePoses;
+  const AlignmentReport report = WindowAligner(config).align(anchors, shared, 1.0);
+
+  std::vector<double> ratios, weights;
+  for (int j = 0; j < 3; ++j) {
+    const AnchorFrame& a = anchors[j];
+    const engine::FramePrediction& p = shared[j];
+    std::vector<double> ca, cp;
+    for (int v = 0; v < h; v += config.pixel_stride) {
+      for (int u = 0; u < w; u += config.pixel_stride) {
+        if (geometry::validDepth(a.depth.at<float>(v, u)))
+          ca.push_back(a.confidence.at<float>(v, u));
+        if (geometry::validDepth(p.depth.at<float>(v, u)))
+          cp.push_back(p.depth_conf.at<float>(v, u));
+      }
+    }
+    const double min_a = config.min_relative_confidence * geometry::median(ca);
+    const double min_p = config.min_relative_confidence * geometry::median(cp);
+    for (int v = 0; v < h; v += config.pixel_stride) {
+      for (int u = 0; u < w; u += config.pixel_stride) {
+        const float da = a.depth.at<float>(v, u), dp = p.depth.at<float>(v, u);
+        const float fa = a.confidence.at<float>(v, u), fp = p.depth_conf.at<float>(v, u);
+        if (!geometry::validDepth(da) || !geometry::validDepth(dp) || !(fa > min_a) ||
+            !(fp > min_p))
+          continue;
+        ratios.push_back(static_cast<double>(da) / dp);
+        weights.push_back(std::sqrt(static_cast<double>(fa) * fp));
+      }
+    }
+  }
+  EXPECT_EQ(report.correspondences, static_cast<int>(ratios.size()));
+  EXPECT_EQ(report.S_W_L.scale, geometry::weightedMedian(ratios, weights));
 }
 
 TEST(WindowAligner, ConfigValidationAndNames) {

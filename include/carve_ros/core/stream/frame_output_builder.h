@@ -1,6 +1,8 @@
 #pragma once
 
 #include <array>
+#include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <utility>
@@ -11,10 +13,15 @@
 #include "carve_ros/core/common/frame.h"
 #include "carve_ros/core/engine/window_prediction.h"
 #include "carve_ros/core/geometry/depth_consistency.h"
+#include "carve_ros/core/geometry/order_statistics.h"
 #include "carve_ros/core/stream/frame_output.h"
 #include "carve_ros/core/stream/metric_scale.h"
 
 namespace carve::stream {
+
+namespace internal {
+class SeparableBilinearRemap;
+}  // namespace internal
 
 enum class DepthResolution { kNetwork, kOriginal };
 enum class ConfidenceThreshold { kAbsolute, kPercentile };
@@ -34,6 +41,12 @@ struct FrameOutputConfig {
   bool keep_rgb = true;
 
   std::string validate() const;
+};
+
+// FrameOutputBuilder's buffers for the confidence percentile, reused from frame to frame.
+struct FrameOutputSample {
+  std::vector<float> values;  // the sampled confidences
+  geometry::SelectBuffers<float> select;
 };
 
 // Turns one frame of an aligned window into a FrameOutput: global pose and depth in output
@@ -62,6 +75,8 @@ class FrameOutputBuilder {
     // Nearest neighbour is separable: output column u reads source column col[u], output row v
     // source row row[v]; -1 = outside the source (border value). As cv::remap rounds map_x/y.
     std::vector<int> col, row;
+    // The bilinear remap of fixed_xy/fixed_a for a CV_8UC3 source, read per row and column.
+    std::shared_ptr<const internal::SeparableBilinearRemap> bilinear;
   };
   // Tables mapping output pixels to source pixels, rebuilt when the key changes.
   const RemapTable& table(RemapTable& cache, const std::array<double, 12>& key, int width,
@@ -75,9 +90,9 @@ class FrameOutputBuilder {
 
   const Config config_;
   mutable std::vector<cv::Mat> pool_;
-  mutable std::vector<double> sample_;  // confidences for the percentile, reused per frame
-  mutable RemapTable to_network_;       // network pixel -> source image pixel (rgb)
-  mutable RemapTable to_original_;      // original pixel -> network pixel (depth, masks)
+  mutable FrameOutputSample sample_;
+  mutable RemapTable to_network_;   // network pixel -> source image pixel (rgb)
+  mutable RemapTable to_original_;  // original pixel -> network pixel (depth, masks)
 };
 
 // Network-pixel camera -> the camera of the source image (undoes resize and crop/pad).
