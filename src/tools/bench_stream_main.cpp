@@ -32,6 +32,7 @@
 #include "carve_ros/core/geometry/rotation.h"
 #include "carve_ros/core/geometry/unprojection.h"
 #include "carve_ros/core/geometry/weighted_median.h"
+#include "carve_ros/core/stream/frame_output_reference.h"
 #include "carve_ros/core/stream/pipeline.h"
 
 namespace {
@@ -39,6 +40,7 @@ namespace {
 using carve::Frame;
 using carve::engine::FramePrediction;
 using carve::engine::WindowPrediction;
+using carve::stream::sameBytes;
 namespace geometry = carve::geometry;
 
 // CPU time of this thread: robust to other processes sharing the cores.
@@ -144,76 +146,13 @@ class BoxRoomEngine : public carve::stream::WindowEngine {
   double engine_process_ms_ = 0.0;
 };
 
-// The naive form of one network-resolution output, the baseline of the outputs stage: each
-// concern in a pass of its own, the library's plain routines, fresh images, float remap maps
-// per call. The builder must publish the same bytes.
-struct NaiveOutput {
-  cv::Mat depth, mask, consistency, rgb;
-  double threshold = 0.0, mean_confidence = 0.0;
-};
-
-NaiveOutput naiveOutput(const Frame& frame, const FramePrediction& p,
-                        const carve::stream::FrameOutputConfig& config, float to_output) {
-  NaiveOutput out;
-  std::vector<double> sample;
-  double sum = 0.0;
-  int n_valid = 0;
-  for (int v = 0; v < p.depth.rows; ++v) {
-    for (int u = 0; u < p.depth.cols; ++u) {
-      const float d = p.depth.at<float>(v, u), c = p.depth_conf.at<float>(v, u);
-      if (!geometry::validDepth(d) || !std::isfinite(c)) continue;
-      if (u % 2 == 0 && v % 2 == 0) sample.push_back(c);
-      sum += c;
-      ++n_valid;
-    }
-  }
-  out.mean_confidence = n_valid > 0 ? sum / n_valid : 0.0;
-  out.threshold = sample.empty() ? -std::numeric_limits<double>::infinity()
-                                 : geometry::percentile(sample, config.confidence_threshold);
-  out.consistency =
-      geometry::depthPointConsistency(p.depth, p.camera, geometry::poseFromCameraFromWorld(p.T_C_W),
-                                      p.world_points, config.consistency);
-  out.mask = cv::Mat(p.depth.size(), CV_8UC1);
-  out.depth = cv::Mat(p.depth.size(), CV_32FC1);
-  for (int v = 0; v < p.depth.rows; ++v) {
-    for (int u = 0; u < p.depth.cols; ++u) {
-      const float d = p.depth.at<float>(v, u);
-      const bool keep = geometry::validDepth(d) &&
-                        p.depth_conf.at<float>(v, u) >= static_cast<float>(out.threshold) &&
-                        out.consistency.at<std::uint8_t>(v, u) == 255;
-      out.mask.at<std::uint8_t>(v, u) = keep ? 255 : 0;
-      out.depth.at<float>(v, u) = keep ? d * to_output : std::numeric_limits<float>::quiet_NaN();
-    }
-  }
-  const carve::engine::PreprocessInfo& pre = p.preprocess;
-  cv::Mat map_x(p.depth.size(), CV_32FC1), map_y(p.depth.size(), CV_32FC1);
-  for (int v = 0; v < p.depth.rows; ++v) {
-    for (int u = 0; u < p.depth.cols; ++u) {
-      map_x.at<float>(v, u) = static_cast<float>(
-          (u + pre.offset_x) / (static_cast<double>(pre.resized_width) / pre.original_width));
-      map_y.at<float>(v, u) = static_cast<float>(
-          (v + pre.offset_y) / (static_cast<double>(pre.resized_height) / pre.original_height));
-    }
-  }
-  cv::remap(frame.rgb, out.rgb, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
-            cv::Scalar(255, 255, 255));
-  return out;
-}
-
-bool sameBytes(const cv::Mat& a, const cv::Mat& b) {
-  if (a.size() != b.size() || a.type() != b.type()) return false;
-  for (int v = 0; v < a.rows; ++v) {
-    if (std::memcmp(a.ptr(v), b.ptr(v), a.cols * a.elemSize()) != 0) return false;
-  }
-  return true;
-}
-
 double mean(const std::vector<double>& v);
 
 // Thread CPU per stage, calling the stages directly on the engine's windows with the
 // pipeline's configs: the aligner on each window's shared frames against the previous window's
 // (as anchors, in its frame), the output builder on the new frames, and the naive form of the
-// outputs on the same frames as the baseline. Network resolution only (the naive form's).
+// outputs (stream::referenceFrameOutput) on the same frames as the baseline. Network resolution
+// only (the reference's).
 nlohmann::json measureStages(BoxRoomEngine& engine, const carve::stream::PipelineConfig& config,
                              int windows, int window, int overlap) {
   carve::stream::WindowAligner aligner(config.alignment);
@@ -259,7 +198,8 @@ nlohmann::json measureStages(BoxRoomEngine& engine, const carve::stream::Pipelin
       const carve::stream::FrameOutput out =
           builder.build(frames[i], p, Eigen::Isometry3d::Identity(), 1.0, scale);
       const double t1 = threadCpuMs();
-      const NaiveOutput ref = naiveOutput(frames[i], p, config.output, 1.0f);
+      const carve::stream::ReferenceFrameOutput ref =
+          carve::stream::referenceFrameOutput(frames[i], p, config.output, 1.0f);
       naive += threadCpuMs() - t1;
       built += t1 - t0;
       identical = identical && sameBytes(out.depth, ref.depth) && sameBytes(out.mask, ref.mask) &&

@@ -7,15 +7,12 @@
 
 #include "../../../src/core/eval/internal/kd_tree.h"
 #include "carve_ros/core/common/error.h"
+#include "eval_fixtures.h"
 
 namespace carve::eval {
 namespace {
 
-PointCloud cloudOf(std::initializer_list<Eigen::Vector3f> points) {
-  PointCloud c;
-  c.points = points;
-  return c;
-}
+using test::cloudOf;
 
 // Points on the surface of a 2 x 1.5 x 1 m box (a room-like shape ICP can lock onto).
 PointCloud boxSurface(int n, unsigned seed) {

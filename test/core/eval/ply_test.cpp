@@ -7,15 +7,12 @@
 #include <gtest/gtest.h>
 
 #include "carve_ros/core/common/error.h"
+#include "eval_fixtures.h"
 
 namespace carve::eval {
 namespace {
 
-PointCloud cloudOf(std::initializer_list<Eigen::Vector3f> points) {
-  PointCloud c;
-  c.points = points;
-  return c;
-}
+using test::cloudOf;
 
 std::filesystem::path tempFile(const std::string& name) {
   return std::filesystem::temp_directory_path() / ("carve_ply_" + name);

@@ -5,18 +5,12 @@
 #include <gtest/gtest.h>
 
 #include "carve_ros/core/common/error.h"
+#include "eval_fixtures.h"
 
 namespace carve::eval {
 namespace {
 
-StampedPose pose(double t, double x, double y, double z, double yaw_deg = 0.0) {
-  StampedPose p;
-  p.stamp_s = t;
-  p.T_W_C.linear() =
-      Eigen::AngleAxisd(yaw_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  p.T_W_C.translation() = Eigen::Vector3d(x, y, z);
-  return p;
-}
+using test::pose;
 
 TEST(Ate, NoAlignmentHandComputed) {
   // Errors along z: 0, 0, 0.3, 0.4 -> rmse sqrt((0.09 + 0.16) / 4) = 0.25, mean 0.175,

@@ -9,18 +9,12 @@
 #include <gtest/gtest.h>
 
 #include "carve_ros/core/common/error.h"
+#include "eval_fixtures.h"
 
 namespace carve::eval {
 namespace {
 
-StampedPose pose(double t, double x, double y, double z, double yaw_deg = 0.0) {
-  StampedPose p;
-  p.stamp_s = t;
-  p.T_W_C.linear() =
-      Eigen::AngleAxisd(yaw_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  p.T_W_C.translation() = Eigen::Vector3d(x, y, z);
-  return p;
-}
+using test::pose;
 
 std::filesystem::path tempFile(const std::string& name) {
   return std::filesystem::temp_directory_path() / ("carve_eval_" + name);
