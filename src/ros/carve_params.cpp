@@ -134,9 +134,8 @@ const std::vector<ParamEntry<C>>& carveNodeletParams() {
           "backbone precision: fp32, bf16, fp16 (cuda only)"),
       param<int, C>(
           "threads", [](C & c) -> auto& { return c.engine.threads; },
-          "CPU threads for LibTorch and OpenBLAS, process-wide (the whole nodelet manager); 0 = "
-          "leave the manager's settings alone (LibTorch then often runs on 1 thread: set the "
-          "number of cores the engine may take)"),
+          "CPU threads of each forward, set for the engine's thread only (the rest of the "
+          "nodelet manager keeps its own); 0 = every core"),
       param<bool, C>(
           "tune_allocator", [](C & c) -> auto& { return c.engine.tune_allocator; },
           "keep freed memory in glibc's heap (faster CPU forwards); process-wide: the manager "

@@ -9,12 +9,17 @@
 //   carve_bench_engine (--config C | --arch vggt-1b|carve-1b) --frames S --size WxH
 //                      [--dtype fp32|bf16|fp16] [--threads N] [--repeats R] [--warmup K]
 //                      [--device cpu|cuda|cuda:N] [--weights W.safetensors | --perturb [--seed N]]
-//                      [--point-head on|off|both] [--profile]
+//                      [--point-head on|off|both] [--profile] [--inputs I.safetensors]
+//
+// --inputs takes the images [S,3,H,W] from a case's inputs.safetensors (make_full_case.py), so
+// that the reference and the engine are timed on the same input; --frames/--size then follow
+// it. Without it the input is uniform noise of --frames and --size.
 //
 // --point-head both times forwards with and without the point head (RunnerConfig::point_head)
 // in the same run, alternating, so that both see the same machine; --profile then also splits the
 // time of each part (aggregator, camera head, depth head, point head) by ATen op class (GEMM,
-// convolution, softmax, norm, resize, other) from RecordFunction callbacks on the main thread.
+// attention, convolution, softmax, norm, GELU, copies, element-wise, resize) in wall and CPU time
+// from RecordFunction callbacks on the main thread.
 
 #include <sys/resource.h>
 
@@ -59,7 +64,7 @@ using namespace carve::engine;
 using Clock = std::chrono::steady_clock;
 
 struct Args {
-  std::string config_path, arch = "vggt-1b", dtype = "fp32", device = "cpu", weights;
+  std::string config_path, arch = "vggt-1b", dtype = "fp32", device = "cpu", weights, inputs;
   int frames = 2, width = 518, height = 392, threads = 2, repeats = 3, warmup = 1, seed = 11;
   bool profile = false, perturb = false;
   std::string point_head = "on";  // on | off | both
@@ -70,7 +75,7 @@ void usage() {
       << "usage: carve_bench_engine (--config C | --arch vggt-1b|carve-1b) --frames S --size WxH\n"
          "         [--dtype fp32|bf16|fp16] [--threads N] [--repeats R] [--warmup K]\n"
          "         [--device cpu|cuda|cuda:N] [--weights W.safetensors | --perturb [--seed N]]\n"
-         "         [--point-head on|off|both] [--profile]\n";
+         "         [--point-head on|off|both] [--profile] [--inputs I.safetensors]\n";
 }
 
 int toInt(const std::string& flag, const std::string& value) {
@@ -115,6 +120,8 @@ Args parse(int argc, char** argv) {
       a.device = next();
     } else if (flag == "--weights") {
       a.weights = next();
+    } else if (flag == "--inputs") {
+      a.inputs = next();
     } else if (flag == "--perturb") {
       a.perturb = true;
     } else if (flag == "--seed") {
@@ -222,6 +229,14 @@ double msSince(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
 
+double cpuMs(clockid_t clock) {
+  timespec ts{};
+  clock_gettime(clock, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) * 1e-6;
+}
+double processCpuMs() { return cpuMs(CLOCK_PROCESS_CPUTIME_ID); }
+double threadCpuMs() { return cpuMs(CLOCK_THREAD_CPUTIME_ID); }
+
 void synchronize(const at::Device& device) {
   if (device.is_cuda())
     at::empty({1}, at::TensorOptions().device(device)).cpu();  // waits for the stream
@@ -256,12 +271,19 @@ struct CancelGaps {
 // The op-class profile: the main thread's outermost ATen ops, timed by RecordFunction callbacks
 // registered for this thread only (LibTorch's intra-op workers run kernels, not ops). An op's
 // time includes the ops it calls; what lies between ops (module code, views, the callbacks'
-// own cost) is reported as "between ops".
+// own cost) is reported as "between ops". Each op gets its wall time and the process's CPU time
+// (all threads): on a shared machine the wall shares stretch with the load, the CPU shares do
+// not (LibTorch's OpenMP workers then wait passively, OMP_WAIT_POLICY=PASSIVE as scripts/carve
+// sets it, so an idle worker costs no CPU).
+struct OpTime {
+  double wall_ms = 0.0, cpu_ms = 0.0;
+};
 thread_local int t_op_depth = 0;
-thread_local std::map<std::string, double>* t_op_ms = nullptr;  // by op name
+thread_local std::map<std::string, OpTime>* t_op_times = nullptr;  // by op name
 
 struct OpStart : at::ObserverContext {
   Clock::time_point start = Clock::now();
+  double cpu_start = processCpuMs();
   bool outermost = false;
 };
 
@@ -274,48 +296,67 @@ std::unique_ptr<at::ObserverContext> onOpStart(const at::RecordFunction&) {
 void onOpEnd(const at::RecordFunction& fn, at::ObserverContext* ctx) {
   --t_op_depth;
   const auto* op = static_cast<const OpStart*>(ctx);
-  if (op->outermost && t_op_ms != nullptr) (*t_op_ms)[fn.name()] += msSince(op->start);
+  if (op->outermost && t_op_times != nullptr) {
+    OpTime& t = (*t_op_times)[fn.name()];
+    t.wall_ms += msSince(op->start);
+    t.cpu_ms += processCpuMs() - op->cpu_start;
+  }
 }
 
-constexpr std::array<const char*, 7> kOpClasses = {"GEMM",   "convolution", "softmax",    "norm",
-                                                   "resize", "other ops",   "between ops"};
+constexpr std::array<const char*, 10> kOpClasses = {
+    "GEMM", "attention", "convolution",  "softmax", "norm",
+    "GELU", "copies",    "element-wise", "resize",  "between ops"};
 
+// "attention" is the engine's fused CPU attention (carve::attention: its products, softmax
+// and layout in one); "copies" are layout changes and dtype conversions.
 const char* opClass(const std::string& op) {
   const auto has = [&op](const char* part) { return op.find(part) != std::string::npos; };
+  if (has("carve::attention")) return "attention";
   if (has("linear") || has("addmm") || has("::mm") || has("bmm") || has("matmul")) return "GEMM";
   if (has("conv")) return "convolution";
   if (has("softmax")) return "softmax";
   if (has("norm")) return "norm";  // layer/group/batch norm and vector norms
+  if (has("gelu")) return "GELU";
   if (has("upsample") || has("interpolate") || has("grid_sampler")) return "resize";
-  return "other ops";
+  if (has("copy") || has("contiguous") || has("clone") || has("::cat") || has("::stack") ||
+      has("::to") || has("reshape")) {
+    return "copies";
+  }
+  return "element-wise";
 }
 
 struct PartProfile {
   std::string part;
-  double ms = 0.0;
-  std::map<std::string, double> class_ms;  // kOpClasses
+  double ms = 0.0, cpu_ms = 0.0;
+  std::map<std::string, double> class_ms, class_cpu_ms;  // kOpClasses
+  std::map<std::string, OpTime> by_op;
 };
 
-// Runs `fn` once with the op callbacks on and splits its wall time by op class.
+// Runs `fn` once with the op callbacks on and splits its wall and CPU time by op class.
 template <typename Fn>
 PartProfile profilePart(const std::string& part, const at::Device& device, Fn&& fn) {
-  std::map<std::string, double> by_op;
-  t_op_ms = &by_op;
+  std::map<std::string, OpTime> by_op;
+  t_op_times = &by_op;
   const at::CallbackHandle handle = at::addThreadLocalCallback(
       at::RecordFunctionCallback(onOpStart, onOpEnd).scopes({at::RecordScope::FUNCTION}));
   const auto start = Clock::now();
+  const double cpu_start = processCpuMs();
   fn();
   synchronize(device);
-  PartProfile profile{part, msSince(start), {}};
+  PartProfile profile{part, msSince(start), processCpuMs() - cpu_start, {}, {}, {}};
   at::removeCallback(handle);
-  t_op_ms = nullptr;
-  double in_ops = 0.0;
-  for (const char* c : kOpClasses) profile.class_ms[c] = 0.0;
-  for (const auto& [op, ms] : by_op) {
-    profile.class_ms[opClass(op)] += ms;
-    in_ops += ms;
+  t_op_times = nullptr;
+  OpTime in_ops;
+  for (const char* c : kOpClasses) profile.class_ms[c] = profile.class_cpu_ms[c] = 0.0;
+  for (const auto& [op, t] : by_op) {
+    profile.class_ms[opClass(op)] += t.wall_ms;
+    profile.class_cpu_ms[opClass(op)] += t.cpu_ms;
+    in_ops.wall_ms += t.wall_ms;
+    in_ops.cpu_ms += t.cpu_ms;
   }
-  profile.class_ms["between ops"] = std::max(0.0, profile.ms - in_ops);
+  profile.class_ms["between ops"] = std::max(0.0, profile.ms - in_ops.wall_ms);
+  profile.class_cpu_ms["between ops"] = std::max(0.0, profile.cpu_ms - in_ops.cpu_ms);
+  profile.by_op = std::move(by_op);
   return profile;
 }
 
@@ -324,7 +365,7 @@ double median(std::vector<double> values) {
   return values.empty() ? 0.0 : values[values.size() / 2];
 }
 
-int run(const Args& args) {
+int run(Args args) {
   const ModelConfig config = args.config_path.empty() ? ModelConfig::named(args.arch)
                                                       : ModelConfig::fromFile(args.config_path);
   const std::string arch = args.config_path.empty() ? args.arch : args.config_path;
@@ -334,6 +375,9 @@ int run(const Args& args) {
   }
   const torch::ScalarType dtype = parseBackboneDtype(args.dtype);
   configureCpuRuntime(args.threads, /*tune_allocator=*/true);  // the tool owns its process
+  // The forwards' thread count as the engine gets it (cpu_runtime.h), on this thread: the
+  // same count as above here, but what a runner inside a shared process does.
+  const CpuThreadsScope forward_threads(args.threads);
   if (args.device != "cpu" && !torch::cuda::is_available()) {
     throw Error("--device " + args.device +
                 ": CUDA is not available (this LibTorch has no CUDA or no GPU is visible)");
@@ -366,7 +410,19 @@ int run(const Args& args) {
   model->setCancelToken(&cancel);
 
   at::manual_seed(0);
-  const at::Tensor images = at::rand({args.frames, 3, args.height, args.width}).to(device);
+  at::Tensor images = at::rand({args.frames, 3, args.height, args.width});
+  if (!args.inputs.empty()) {
+    const SafetensorsFile file = SafetensorsFile::open(args.inputs);
+    images = toTensor(file.tensor("images")).to(at::kFloat).clone();
+    if (images.dim() != 4 || images.size(1) != 3) {
+      throw Error("--inputs " + args.inputs + ": expected images [S,3,H,W], got " +
+                  std::string(c10::str(images.sizes())));
+    }
+    args.frames = static_cast<int>(images.size(0));
+    args.height = static_cast<int>(images.size(2));
+    args.width = static_cast<int>(images.size(3));
+  }
+  images = images.to(device);
   synchronize(device);
   resetGpuPeak(device);  // the forwards' peak: weights and input included, loading excluded
   // Wall and process CPU time (robust to a shared machine), with the point head [1] and
@@ -381,19 +437,23 @@ int run(const Args& args) {
       const bool point_head = modes[(m + i) % modes.size()];
       model->setPointHeadEnabled(point_head);
       const auto start = Clock::now();
-      const std::clock_t cpu_start = std::clock();
+      const double cpu_start = processCpuMs(), main_cpu_start = threadCpuMs();
       gaps.reset();
       const VggtOutput out = model->forward(images);
       synchronize(device);
       gaps.note("end");
       const double ms = msSince(start);
-      const double cpu_ms = 1000.0 * static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
+      const double cpu_ms = processCpuMs() - cpu_start;
+      // The main thread's share tells a forward that ran on one core from a busy machine.
+      const double main_cpu_ms = threadCpuMs() - main_cpu_start;
       out_h = out.depth.size(1);
       out_w = out.depth.size(2);
       const bool warm = i < args.warmup;
-      std::fprintf(stderr, "%s %d (point head %s): %.1f ms wall, %.1f ms CPU\n",
+      std::fprintf(stderr,
+                   "%s %d (point head %s): %.1f ms wall, %.1f ms CPU (%.1f ms on the main "
+                   "thread)\n",
                    warm ? "warmup" : "run", warm ? i : i - args.warmup, point_head ? "on" : "off",
-                   ms, cpu_ms);
+                   ms, cpu_ms, main_cpu_ms);
       if (!warm) {
         times[point_head].push_back(ms);
         cpu_times[point_head].push_back(cpu_ms);
@@ -419,26 +479,41 @@ int run(const Args& args) {
     parts.push_back(profilePart("point head", device, [&] {
       model->point_head->forward(tokens, args.height, args.width, out_h, out_w);
     }));
-    double total = 0.0;
-    std::map<std::string, double> all;
+    PartProfile all{"forward", 0.0, 0.0, {}, {}, {}};
     for (const PartProfile& p : parts) {
-      total += p.ms;
-      for (const auto& [c, ms] : p.class_ms) all[c] += ms;
+      all.ms += p.ms;
+      all.cpu_ms += p.cpu_ms;
+      for (const auto& [c, ms] : p.class_ms) all.class_ms[c] += ms;
+      for (const auto& [c, ms] : p.class_cpu_ms) all.class_cpu_ms[c] += ms;
     }
-    parts.push_back({"forward", total, all});
+    parts.push_back(all);
     std::fprintf(
-        stderr, "profile (one forward with op callbacks; shares, as the machine may be shared):\n");
+        stderr, "profile (one forward with op callbacks; shares of the part's wall / CPU time):\n");
     for (const PartProfile& p : parts) {
       std::string line;
-      char buf[64];
+      char buf[96];
       for (const char* c : kOpClasses) {
-        std::snprintf(buf, sizeof(buf), "%s%s %.1f%%", line.empty() ? "" : ", ", c,
-                      100.0 * p.class_ms.at(c) / std::max(p.ms, 1e-9));
+        std::snprintf(buf, sizeof(buf), "%s%s %.1f/%.1f%%", line.empty() ? "" : ", ", c,
+                      100.0 * p.class_ms.at(c) / std::max(p.ms, 1e-9),
+                      100.0 * p.class_cpu_ms.at(c) / std::max(p.cpu_ms, 1e-9));
         line += buf;
       }
-      std::fprintf(stderr, "  %-11s %9.1f ms %5.1f%% of the forward: %s\n", p.part.c_str(), p.ms,
-                   100.0 * p.ms / std::max(total, 1e-9), line.c_str());
+      std::fprintf(stderr, "  %-11s %9.1f ms wall %9.1f ms CPU (%4.1f%% of the forward): %s\n",
+                   p.part.c_str(), p.ms, p.cpu_ms, 100.0 * p.ms / std::max(all.ms, 1e-9),
+                   line.c_str());
     }
+    // The aggregator's costliest ops by CPU time: where a class's time goes.
+    std::vector<std::pair<double, std::string>> top;
+    for (const auto& [op, t] : parts.front().by_op) top.emplace_back(t.cpu_ms, op);
+    std::sort(top.rbegin(), top.rend());
+    std::string line;
+    for (std::size_t i = 0; i < std::min<std::size_t>(top.size(), 12); ++i) {
+      char buf[128];
+      std::snprintf(buf, sizeof(buf), "%s%s %.0f", i == 0 ? "" : ", ", top[i].second.c_str(),
+                    top[i].first);
+      line += buf;
+    }
+    std::fprintf(stderr, "  aggregator ops by CPU ms: %s\n", line.c_str());
   }
   const bool main_mode = modes.front();  // with the point head unless --point-head off
   const double median_ms = median(times[main_mode]);
@@ -502,7 +577,12 @@ int run(const Args& args) {
   }
   if (!parts.empty()) {
     nlohmann::json profile = nlohmann::json::object();
-    for (const PartProfile& p : parts) profile[p.part] = {{"ms", p.ms}, {"class_ms", p.class_ms}};
+    for (const PartProfile& p : parts) {
+      profile[p.part] = {{"ms", p.ms},
+                         {"cpu_ms", p.cpu_ms},
+                         {"class_ms", p.class_ms},
+                         {"class_cpu_ms", p.class_cpu_ms}};
+    }
     result["profile"] = profile;
   }
   std::cout << result.dump() << std::endl;

@@ -2,6 +2,8 @@
 
 #include <torch/nn/modules/activation.h>
 
+#include "carve_ros/core/engine/cpu_gemm.h"
+
 namespace carve::engine {
 namespace {
 constexpr int64_t kPoseDim = 9;  // absT_quaR_FoV
@@ -28,6 +30,7 @@ CameraHeadImpl::CameraHeadImpl(const CameraHeadConfig& config) : config_(config)
   poseLN_modulation =
       register_module("poseLN_modulation",
                       torch::nn::Sequential(torch::nn::SiLU(), torch::nn::Linear(dim, 3 * dim)));
+  modulation_ = torch::nn::Linear(poseLN_modulation->ptr<torch::nn::LinearImpl>(1));
   adaln_norm = register_module(
       "adaln_norm",
       torch::nn::LayerNorm(torch::nn::LayerNormOptions({dim}).elementwise_affine(false).eps(1e-6)));
@@ -49,9 +52,9 @@ std::vector<torch::Tensor> CameraHeadImpl::forward(const torch::Tensor& last_lay
   for (int it = 0; it < config_.iterations; ++it) {
     checkCancel(cancel_, "camera head iteration", it);
     const torch::Tensor input =
-        pose.defined() ? embed_pose->forward(pose)
-                       : embed_pose->forward(empty_pose_tokens.expand({1, frames, kPoseDim}));
-    const auto mod = poseLN_modulation->forward(input).chunk(3, -1);  // shift, scale, gate
+        linear(pose.defined() ? pose : empty_pose_tokens.expand({1, frames, kPoseDim}), embed_pose);
+    // poseLN_modulation is SiLU then Linear; the product through linear() like every other.
+    const auto mod = linear(torch::silu(input), modulation_).chunk(3, -1);  // shift, scale, gate
     torch::Tensor x = mod[2] * (normed * (1 + mod[1]) + mod[0]) + tokens;
     for (auto& block : trunk) x = block->forward(x);
     const torch::Tensor delta = pose_branch->forward(trunk_norm->forward(x));

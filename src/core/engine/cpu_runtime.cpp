@@ -12,6 +12,9 @@
 // OpenBLAS (Debian's LibTorch GEMM backend) keeps its own thread pool, sized to all cores by
 // default; weak so that builds against an MKL LibTorch link too.
 extern "C" void openblas_set_num_threads(int num_threads) __attribute__((weak));
+// LibTorch's OpenMP runtime (libgomp for Debian's); weak for the same reason.
+extern "C" void omp_set_num_threads(int num_threads) __attribute__((weak));
+extern "C" int omp_get_max_threads() __attribute__((weak));
 
 namespace carve::engine {
 
@@ -27,6 +30,30 @@ void configureCpuRuntime(int num_threads, bool tune_allocator) {
     mallopt(M_TOP_PAD, 64 << 20);
   }
 #endif
+}
+
+CpuThreadsScope::CpuThreadsScope(int threads) {
+  if (threads <= 0) return;
+  // LibTorch sets each thread's OpenMP count lazily, at its first parallel call: done first here,
+  // so that it cannot overwrite ours later.
+  const int current = at::get_num_threads();
+  if (omp_set_num_threads != nullptr && omp_get_max_threads != nullptr) {
+    previous_ = omp_get_max_threads();
+    omp_set_num_threads(threads);
+  } else {
+    previous_ = current;
+    process_wide_ = true;
+    at::set_num_threads(threads);
+  }
+}
+
+CpuThreadsScope::~CpuThreadsScope() {
+  if (previous_ <= 0) return;
+  if (process_wide_) {
+    at::set_num_threads(previous_);
+  } else {
+    omp_set_num_threads(previous_);
+  }
 }
 
 int hardwareThreads() {

@@ -59,8 +59,8 @@ TensorRunner::TensorRunner(const RunnerConfig& config) : impl_(std::make_unique<
   }
   Impl& impl = *impl_;
   impl.config = config;
-  // Process-wide, so only when asked (cpu_runtime.h): a nodelet manager keeps its settings.
-  configureCpuRuntime(config.threads, config.tune_allocator);
+  // The allocator only, and only when asked (cpu_runtime.h): the threads are set per forward.
+  configureCpuRuntime(0, config.tune_allocator);
 
   if (config.device != "cpu") {
     if (!torch::cuda::is_available()) {
@@ -94,7 +94,7 @@ TensorRunner::TensorRunner(const RunnerConfig& config) : impl_(std::make_unique<
   impl.model->setCancelToken(&impl.cancel);
   CARVE_LOG(kInfo) << "engine " << engineName() << " on " << impl.device.str() << " ("
                    << config.dtype << ", " << threads() << " threads"
-                   << (config.threads > 0 ? "" : " as the process had them")
+                   << (config.threads > 0 ? "" : " (every core)")
                    << (config.tune_allocator ? ", tuned allocator" : "")
                    << (config.point_head ? "" : ", point head off") << "): " << impl.load_summary
                    << " from " << config.weights << " in " << msSince(start) << " ms";
@@ -108,7 +108,9 @@ const RunnerConfig& TensorRunner::config() const { return impl_->config; }
 const ModelConfig& TensorRunner::modelConfig() const { return impl_->model_config; }
 std::string TensorRunner::engineName() const { return impl_->model_config.architecture; }
 std::string TensorRunner::loadSummary() const { return impl_->load_summary; }
-int TensorRunner::threads() const { return at::get_num_threads(); }
+int TensorRunner::threads() const {
+  return impl_->config.threads > 0 ? impl_->config.threads : hardwareThreads();
+}
 void TensorRunner::cancel() { impl_->cancel.cancel(); }
 void TensorRunner::clearCancel() { impl_->cancel.clear(); }
 CancelToken& TensorRunner::cancelToken() { return impl_->cancel; }
@@ -122,6 +124,8 @@ RunnerOutput TensorRunner::runTensors(const at::Tensor& images, const DerivedOut
   }
   impl_->cancel.check("forward");
   c10::InferenceMode guard;
+  // LibTorch's own pool is sized by physical cores (1 on a 2-vCPU machine) and process-wide.
+  const CpuThreadsScope cpu_threads(impl_->device.is_cpu() ? threads() : 0);
   const auto start = std::chrono::steady_clock::now();
   RunnerOutput out;
   if (derived.images) out.images = images.to(at::kCPU, at::kFloat).contiguous();

@@ -3,6 +3,8 @@
 #include <torch/nn/functional/activation.h>
 
 #include "carve_ros/core/engine/attention.h"
+#include "carve_ros/core/engine/cpu_gemm.h"
+#include "carve_ros/core/engine/cpu_layer_norm.h"
 
 namespace carve::engine {
 namespace {
@@ -23,7 +25,7 @@ MlpImpl::MlpImpl(int64_t in_features, int64_t hidden_features, int64_t out_featu
 }
 
 torch::Tensor MlpImpl::forward(const torch::Tensor& x) {
-  return fc2->forward(torch::gelu(fc1->forward(x)));
+  return linear(torch::gelu(linear(x, fc1)), fc2);
 }
 
 SelfAttentionImpl::SelfAttentionImpl(int64_t dim, int64_t num_heads, bool qk_norm)
@@ -42,20 +44,20 @@ SelfAttentionImpl::SelfAttentionImpl(int64_t dim, int64_t num_heads, bool qk_nor
 torch::Tensor SelfAttentionImpl::forward(const torch::Tensor& x, const Rope2d& rope) {
   const int64_t batch = x.size(0), tokens = x.size(1), dim = x.size(2);
   // [B,N,3C] -> 3 x [B,H,N,D]
-  auto qkv_heads = qkv->forward(x)
+  auto qkv_heads = linear(x, qkv)
                        .view({batch, tokens, 3, num_heads_, dim / num_heads_})
                        .permute({2, 0, 3, 1, 4});
   torch::Tensor q = qkv_heads[0], k = qkv_heads[1], v = qkv_heads[2];
   if (!q_norm.is_empty()) {
-    q = q_norm->forward(q);
-    k = k_norm->forward(k);
+    q = layerNorm(q, q_norm);
+    k = layerNorm(k, k_norm);
   }
   if (rope.defined()) {
     q = rope.apply(q);
     k = rope.apply(k);
   }
   torch::Tensor out = attention(q, k, v);  // [B,H,N,D]
-  return proj->forward(out.transpose(1, 2).reshape({batch, tokens, dim}));
+  return linear(out.transpose(1, 2).reshape({batch, tokens, dim}), proj);
 }
 
 BlockImpl::BlockImpl(const BlockOptions& o) {
@@ -71,10 +73,10 @@ BlockImpl::BlockImpl(const BlockOptions& o) {
 }
 
 torch::Tensor BlockImpl::forward(const torch::Tensor& x, const Rope2d& rope) {
-  torch::Tensor a = attn->forward(norm1->forward(x), rope);
+  torch::Tensor a = attn->forward(layerNorm(x, norm1), rope);
   torch::Tensor h = ls1_gamma.defined() ? torch::addcmul(x, a, ls1_gamma) : x + a;
   checkCancel(cancel_, "block MLP");
-  torch::Tensor m = mlp->forward(norm2->forward(h));
+  torch::Tensor m = mlp->forward(layerNorm(h, norm2));
   return ls2_gamma.defined() ? h.addcmul_(m, ls2_gamma) : h.add_(m);
 }
 

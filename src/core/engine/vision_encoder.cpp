@@ -5,6 +5,7 @@
 #include <ATen/ATen.h>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/engine/cpu_layer_norm.h"
 
 namespace carve::engine {
 
@@ -105,7 +106,7 @@ torch::Tensor VisionEncoderImpl::forward(const torch::Tensor& images) {
     checkCancel(cancel_, "encoder block", static_cast<int>(i));
     x = blocks[i]->forward(x);
   }
-  x = norm->forward(x);
+  x = layerNorm(x, norm);
   const int64_t skip = 1 + config_.num_register_tokens;
   return x.narrow(1, skip, x.size(1) - skip);  // [B,P,C]
 }

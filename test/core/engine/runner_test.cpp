@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <ATen/Parallel.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -13,6 +15,7 @@
 
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/engine/cancel_token.h"
+#include "carve_ros/core/engine/cpu_runtime.h"
 #include "carve_ros/core/engine/preprocess.h"
 #include "carve_ros/core/engine/safetensors.h"
 #include "test_support.h"
@@ -145,6 +148,24 @@ Runner fixtureRunner(const std::filesystem::path& dir) {
   config.config = (dir / "config.json").string();
   config.threads = 1;  // the same thread count for every forward: bit-identical outputs
   return Runner(config);
+}
+
+// ~threads is the forward's own: set on the calling thread for the forward and given back, never
+// written into the process (a shared nodelet manager keeps its settings); 0 means every core.
+TEST(Runner, ThreadsAreTheForwardsOwnAndComeBack) {
+  CARVE_REQUIRE_SHARED(dir, "fixtures/vggt_tiny");
+  const int before = at::get_num_threads();
+  RunnerConfig config;
+  config.weights = (dir / "weights.safetensors").string();
+  config.config = (dir / "config.json").string();
+  config.threads = before + 1;
+  Runner runner(config);
+  EXPECT_EQ(runner.threads(), before + 1);
+  EXPECT_EQ(at::get_num_threads(), before);  // loading set nothing
+  ASSERT_EQ(runner.run(fixtureImages(dir)).frames.size(), 3u);
+  EXPECT_EQ(at::get_num_threads(), before);  // the forward gave its count back
+  config.threads = 0;
+  EXPECT_EQ(Runner(config).threads(), hardwareThreads());
 }
 
 // The check points of one forward of the tiny fixture (config.json): the start; 2 encoder and

@@ -5,10 +5,13 @@
 namespace carve::engine {
 
 // Scaled dot-product attention, softmax(q k^T / sqrt(D)) v, the one place every attention layer
-// of the network goes through. q [B,H,Nq,D], k and v [B,H,Nk,D] -> [B,H,Nq,D] (contiguous).
+// of the network goes through. q [B,H,Nq,D], k and v [B,H,Nk,D] (any strides) -> [B,H,Nq,D].
 // On CPU the queries of each head are processed in tiles so that the score tile stays in cache
-// and memory is O(tile * Nk) instead of O(H * Nq * Nk). On CUDA it is
-// at::scaled_dot_product_attention when built against LibTorch >= 2.0.
+// and memory is O(tile * Nk) instead of O(H * Nq * Nk); with oneDNN's GEMM (cpu_gemm.h) the
+// tiles of all heads share one parallel region, q/k/v are read through their strides, softmax
+// runs in float32 (bf16 too), and the result is a [B,H,Nq,D] view of a token-major [B,Nq,H,D]
+// buffer, so the layers' out.transpose(1, 2).reshape({B, Nq, H * D}) is free. On CUDA it is
+// at::scaled_dot_product_attention when built against LibTorch >= 2.0 (contiguous).
 at::Tensor attention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v);
 
 // The textbook version with the full score matrix (what the reference computes); for tests.

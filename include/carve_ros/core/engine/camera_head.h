@@ -40,6 +40,7 @@ class CameraHeadImpl : public torch::nn::Module {
 
  private:
   CameraHeadConfig config_;
+  torch::nn::Linear modulation_{nullptr};  // poseLN_modulation's Linear (not registered twice)
   const CancelToken* cancel_ = nullptr;
 };
 TORCH_MODULE(CameraHead);

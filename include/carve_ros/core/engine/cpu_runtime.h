@@ -18,6 +18,29 @@ namespace carve::engine {
 //   never gives that memory back to the system, so co-located code cannot reuse it.
 void configureCpuRuntime(int num_threads, bool tune_allocator);
 
+// The engine's thread count as a parameter of a forward instead of a process setting: while it
+// lives, LibTorch's CPU work issued from the calling thread runs on `threads` threads, and the
+// thread's previous count comes back when it ends. OpenMP's count is per thread, so the other
+// threads of a shared nodelet manager keep theirs. It covers everything the engine runs on
+// OpenMP: ATen's kernels and oneDNN (bf16 GEMMs, the engine's fp32 GEMMs and attention,
+// cpu_gemm.h); OpenBLAS's process-wide pool (at::mm in fp32, left to few small products) is not
+// touched. threads <= 0 changes nothing. Why not rely on the process's count: LibTorch sizes
+// its pool by cpuinfo's physical cores, which is 1 on this machine kind (2 vCPUs), so a
+// forward that leaves it alone runs every OpenMP part, bf16 GEMMs included, on one core.
+// Without OpenMP symbols (another parallel backend) it falls back to at::set_num_threads, which
+// is process-wide.
+class CpuThreadsScope {
+ public:
+  explicit CpuThreadsScope(int threads);
+  ~CpuThreadsScope();
+  CpuThreadsScope(const CpuThreadsScope&) = delete;
+  CpuThreadsScope& operator=(const CpuThreadsScope&) = delete;
+
+ private:
+  int previous_ = 0;  // 0: nothing to restore
+  bool process_wide_ = false;
+};
+
 // std::thread::hardware_concurrency(), at least 1: what a tool asking for "all cores" passes.
 int hardwareThreads();
 

@@ -20,9 +20,10 @@ struct RunnerConfig {
   // pixel counts as consistent) and calibration's re-expression of the points: a pipeline with
   // use_consistency false can skip it.
   bool point_head = true;
-  // Process-wide CPU settings, applied when the runner loads (cpu_runtime.h says why they are
-  // opt-in): threads > 0 sets LibTorch's and OpenBLAS's thread counts, 0 leaves the process's;
-  // tune_allocator keeps freed memory in glibc's heap (faster forwards, never returned).
+  // CPU threads of each forward: > 0 that many, 0 every core (hardwareThreads()). Set for the
+  // forward's own thread only (CpuThreadsScope), so the other threads of a shared nodelet manager
+  // keep theirs. tune_allocator (process-wide, opt-in: cpu_runtime.h) keeps freed memory in
+  // glibc's heap (faster forwards, never returned).
   int threads = 0;
   bool tune_allocator = false;
 

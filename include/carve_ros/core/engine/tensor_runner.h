@@ -57,7 +57,7 @@ class TensorRunner {
   const ModelConfig& modelConfig() const;  // from config().config, or the VGGT-1B defaults
   std::string engineName() const;          // "vggt" or "carve"
   std::string loadSummary() const;         // what loading the weights did (loaded / ignored counts)
-  int threads() const;                     // LibTorch's intra-op thread count in force
+  int threads() const;                     // CPU threads of each forward (RunnerConfig::threads)
 
  private:
   struct Impl;
