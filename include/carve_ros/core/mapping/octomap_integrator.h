@@ -9,9 +9,9 @@
 #include <octomap/AbstractOccupancyOcTree.h>
 #include <Eigen/Core>
 
+#include "carve_ros/core/common/point_cloud.h"
 #include "carve_ros/core/mapping/map_change_tracker.h"
 #include "carve_ros/core/mapping/map_stats.h"
-#include "carve_ros/core/common/point_cloud.h"
 
 namespace octomap {
 class OcTree;
