@@ -23,7 +23,7 @@ publish_period_s: 1.0
 tf_timeout_s: 0.5
 point_stride: 2
 queue_size: 8
-worker_nice: 10                  # integration and rebuilds yield the cores to the image path
+worker_nice: 0                   # > 0: integration and rebuilds yield the cores to the image path
 save_path: map.bt
 on_reset: clear                  # clear | keep: when CarveNodelet resets its map frame
 prune_period_s: 30.0
