@@ -24,7 +24,6 @@ std::string setThreadNice(int nice) {
 }
 
 int threadNice() {
-  errno = 0;
   return ::getpriority(PRIO_PROCESS, currentThreadId());
 }
 
