@@ -10,6 +10,7 @@
 //                      [--dtype fp32|bf16|fp16] [--threads N] [--repeats R] [--warmup K]
 //                      [--device cpu|cuda|cuda:N] [--weights W.safetensors | --perturb [--seed N]]
 //                      [--point-head on|off|both] [--profile] [--inputs I.safetensors]
+//                      [--roof N]
 //
 // --inputs takes the images [S,3,H,W] from a case's inputs.safetensors (make_full_case.py), so
 // that the reference and the engine are timed on the same input; --frames/--size then follow
@@ -20,6 +21,12 @@
 // time of each part (aggregator, camera head, depth head, point head) by ATen op class (GEMM,
 // attention, convolution, softmax, norm, GELU, copies, element-wise, resize) in wall and CPU time
 // from RecordFunction callbacks on the main thread.
+//
+// --roof N times, after the forwards, an NxN by NxN product in the run's dtype on the same device
+// and threads, through the GEMM the engine's linear layers use (default 4096 on the CPU, 8192 on
+// CUDA; 0 skips it), and reports the engine's achieved GFLOP/s as a fraction of that GEMM roof
+// (JSON: roof_n, roof_gemm, roof_gflops, roof_fraction; on the CPU also roof_cpu_fraction, the
+// same ratio per CPU second, which a shared machine disturbs less).
 
 #include <sys/resource.h>
 
@@ -50,6 +57,7 @@
 
 #include "carve_ros/core/common/error.h"
 #include "carve_ros/core/engine/cancel_token.h"
+#include "carve_ros/core/engine/cpu_gemm.h"
 #include "carve_ros/core/engine/cpu_runtime.h"
 #include "carve_ros/core/engine/engine_settings.h"
 #include "carve_ros/core/engine/flop_count.h"
@@ -66,6 +74,7 @@ using Clock = std::chrono::steady_clock;
 struct Args {
   std::string config_path, arch = "vggt-1b", dtype = "fp32", device = "cpu", weights, inputs;
   int frames = 2, width = 518, height = 392, threads = 2, repeats = 3, warmup = 1, seed = 11;
+  int roof = -1;  // -1: by device (kRoofCpu, kRoofCuda)
   bool profile = false, perturb = false;
   std::string point_head = "on";  // on | off | both
 };
@@ -75,7 +84,8 @@ void usage() {
       << "usage: carve_bench_engine (--config C | --arch vggt-1b|carve-1b) --frames S --size WxH\n"
          "         [--dtype fp32|bf16|fp16] [--threads N] [--repeats R] [--warmup K]\n"
          "         [--device cpu|cuda|cuda:N] [--weights W.safetensors | --perturb [--seed N]]\n"
-         "         [--point-head on|off|both] [--profile] [--inputs I.safetensors]\n";
+         "         [--point-head on|off|both] [--profile] [--inputs I.safetensors]\n"
+         "         [--roof N]  (GEMM roof size; default 4096 on the CPU, 8192 on CUDA; 0 skips)\n";
 }
 
 int toInt(const std::string& flag, const std::string& value) {
@@ -133,6 +143,12 @@ Args parse(int argc, char** argv) {
       }
     } else if (flag == "--profile") {
       a.profile = true;
+    } else if (flag == "--roof") {
+      a.roof = toInt(flag, next());
+      if (a.roof < 0) {
+        throw Error("--roof: expected a size >= 0 (0 skips the roof), got " +
+                    std::to_string(a.roof));
+      }
     } else if (flag == "--help" || flag == "-h") {
       usage();
       std::exit(0);
@@ -206,7 +222,7 @@ void resetGpuPeak(const at::Device&) {}
 GpuMemory gpuPeak(const at::Device&) { return {}; }
 #endif
 
-nlohmann::json orNull(double mb) { return mb < 0.0 ? nlohmann::json() : nlohmann::json(mb); }
+nlohmann::json orNull(double v) { return v < 0.0 ? nlohmann::json() : nlohmann::json(v); }
 
 double peakRssMb() {
   // VmHWM is the resident high-water mark; getrusage is the fallback.
@@ -365,6 +381,52 @@ double median(std::vector<double> values) {
   return values.empty() ? 0.0 : values[values.size() / 2];
 }
 
+// The GEMM roof: what one large square product reaches in the run's dtype, on the same device and
+// threads as the forwards (run()'s CpuThreadsScope covers it), through the GEMM the engine's
+// linear layers use there, so that the engine's achieved GFLOP/s reads as a share of what this
+// machine's GEMMs give it. fp32 on the CPU: dnnl_sgemm (cpuGemm, carve::engine::linear), not
+// at::mm, whose OpenBLAS is half as fast per core here (measured at 4096: 110 against 220 GFLOP
+// per CPU second, the whole vggt-1b fp32 forward 160) and would be no roof; elsewhere at::mm,
+// which is what at::linear runs (oneDNN for bf16 on the CPU, cuBLAS on CUDA). Median of a few reps
+// after warmups that page in the operands and start the thread pools.
+constexpr int64_t kRoofCpu = 4096, kRoofCuda = 8192;
+constexpr int kRoofWarmup = 2, kRoofRepeats = 3;
+
+struct GemmRoof {
+  int64_t n = 0;  // 0: not measured, and the rest -1 (null in the JSON)
+  double ms = -1.0, cpu_ms = -1.0, gflops = -1.0;
+  std::string gemm;  // which product was timed
+};
+
+GemmRoof measureGemmRoof(int64_t n, at::ScalarType dtype, const at::Device& device) {
+  c10::InferenceMode guard;
+  at::manual_seed(1);
+  const auto options = at::TensorOptions().dtype(dtype).device(device);
+  const at::Tensor a = at::randn({n, n}, options), b = at::randn({n, n}, options);
+  at::Tensor c = at::empty({n, n}, options);  // reused: the reps time the product, not malloc
+  const bool sgemm = device.is_cpu() && dtype == at::kFloat && cpuGemmAvailable();
+  std::vector<double> ms, cpu_ms;
+  for (int i = 0; i < kRoofWarmup + kRoofRepeats; ++i) {
+    synchronize(device);  // CUDA: start the clock on an idle stream
+    const auto start = Clock::now();
+    const double cpu_start = processCpuMs();
+    if (sgemm) {
+      cpuGemm(/*trans_b=*/false, n, n, n, 1.0F, a.data_ptr<float>(), n, b.data_ptr<float>(), n,
+              0.0F, c.data_ptr<float>(), n);
+    } else {
+      at::mm_out(c, a, b);
+    }
+    synchronize(device);
+    if (i >= kRoofWarmup) {
+      ms.push_back(msSince(start));
+      cpu_ms.push_back(processCpuMs() - cpu_start);
+    }
+  }
+  const double gflop = 2.0 * static_cast<double>(n) * static_cast<double>(n * n) * 1e-9;
+  return {n, median(ms), median(cpu_ms), gflop / (median(ms) / 1000.0),
+          sgemm ? "dnnl_sgemm" : "at::mm"};
+}
+
 int run(Args args) {
   const ModelConfig config = args.config_path.empty() ? ModelConfig::named(args.arch)
                                                       : ModelConfig::fromFile(args.config_path);
@@ -520,8 +582,32 @@ int run(Args args) {
   const double cpu_median = median(cpu_times[main_mode]);
   const FlopBreakdown flops = countGflop(config, args.frames, args.height, args.width);
   const double gflop = flops.total() - (main_mode ? 0.0 : flops.point_head);  // what ran
+  // Both peaks before the roof, whose operands are not the engine's.
   const double rss = peakRssMb();
   const GpuMemory gpu = gpuPeak(device);
+  const double achieved_gflops = gflop / (median_ms / 1000.0);
+  const int64_t roof_n = args.roof >= 0 ? args.roof : device.is_cuda() ? kRoofCuda : kRoofCpu;
+  GemmRoof roof;
+  if (roof_n > 0) {
+    std::fprintf(stderr, "timing the GEMM roof (%ldx%ld, %s)...\n", static_cast<long>(roof_n),
+                 static_cast<long>(roof_n), args.dtype.c_str());
+    try {
+      roof = measureGemmRoof(roof_n, dtype, device);
+    } catch (const c10::Error& e) {
+      // e.g. a dtype this device's mm lacks: the engine's numbers still come out.
+      std::fprintf(stderr, "  GEMM roof not measured: %s\n", e.what_without_backtrace());
+    } catch (const Error& e) {  // cpuGemm: oneDNN reported a failure
+      std::fprintf(stderr, "  GEMM roof not measured: %s\n", e.what());
+    }
+  }
+  const double roof_fraction = roof.n > 0 ? achieved_gflops / roof.gflops : -1.0;
+  // The same ratio in process CPU time: robust to a shared machine (idle OpenMP workers wait
+  // passively), but blind to cores the forward leaves idle, which only the wall ratio sees. CPU
+  // only: on CUDA the host's time says nothing of the GPU's.
+  const double roof_cpu_fraction =
+      roof.n > 0 && !device.is_cuda()
+          ? (gflop / (cpu_median / 1000.0)) / (roof.gflops * roof.ms / roof.cpu_ms)
+          : -1.0;
   if (device.is_cuda()) {
     std::fprintf(stderr, "  peak GPU memory: %.0f MB allocated, %.0f MB reserved\n",
                  gpu.allocated_mb, gpu.reserved_mb);
@@ -538,7 +624,20 @@ int run(Args args) {
                args.device.c_str(), args.repeats, median_ms, cpu_median,
                args.frames * 1000.0 / median_ms, rss, gflop, flops.encoder, flops.fusion,
                flops.aggregator, flops.camera_head, flops.depth_head, flops.point_head,
-               gflop / (median_ms / 1000.0), gaps.checks, gaps.max_ms, gaps.max_after.c_str());
+               achieved_gflops, gaps.checks, gaps.max_ms, gaps.max_after.c_str());
+  if (roof.n > 0) {
+    // In bf16 the heads run partly in fp32; the fraction is still of the bf16 roof.
+    std::fprintf(stderr,
+                 "  GEMM roof (%ldx%ld %s, %s, median of %d): %.1f GFLOP/s (%.1f ms wall, "
+                 "%.1f ms CPU); the engine achieves %.1f%% of it\n",
+                 static_cast<long>(roof.n), static_cast<long>(roof.n), roof.gemm.c_str(),
+                 args.dtype.c_str(), kRoofRepeats, roof.gflops, roof.ms, roof.cpu_ms,
+                 100.0 * roof_fraction);
+    if (roof_cpu_fraction >= 0.0) {
+      std::fprintf(stderr, "  per CPU second (all threads): %.1f%% of the roof's\n",
+                   100.0 * roof_cpu_fraction);
+    }
+  }
   nlohmann::json result = {{"arch", arch},
                            {"frames", args.frames},
                            {"width", args.width},
@@ -562,6 +661,14 @@ int run(Args args) {
                                                               : args.weights},
                            {"torch_version", TORCH_VERSION},
                            {"gflop_per_window", gflop},
+                           {"achieved_gflops", achieved_gflops},
+                           {"roof_n", roof.n},
+                           {"roof_gemm", roof.n > 0 ? nlohmann::json(roof.gemm) : nlohmann::json()},
+                           {"roof_gflops", orNull(roof.gflops)},
+                           {"roof_ms", orNull(roof.ms)},
+                           {"roof_cpu_ms", orNull(roof.cpu_ms)},
+                           {"roof_fraction", orNull(roof_fraction)},
+                           {"roof_cpu_fraction", orNull(roof_cpu_fraction)},
                            {"cancel_checks", gaps.checks},
                            {"max_cancel_gap_ms", gaps.max_ms},
                            {"max_cancel_gap_after", gaps.max_after}};

@@ -345,11 +345,17 @@ void OfflineRunner::collectWindows(const std::vector<stream::WindowResult>& wind
     }
     const loop::MapBuilder::Update update = s.map->addWindow(w);
     for (const loop::LoopEvent& e : update.loops) {
-      json entry = {{"keyframe_a", e.keyframe_a},     {"keyframe_b", e.keyframe_b},
-                    {"stamp_a", tumStamp(e.stamp_a)}, {"stamp_b", tumStamp(e.stamp_b)},
-                    {"similarity", e.similarity},     {"inliers", e.inliers},
-                    {"drift_m", e.drift_m},           {"drift_deg", e.drift_deg},
-                    {"measure_ms", e.measure_ms}};
+      json entry = {{"keyframe_a", e.keyframe_a},
+                    {"keyframe_b", e.keyframe_b},
+                    {"stamp_a", tumStamp(e.stamp_a)},
+                    {"stamp_b", tumStamp(e.stamp_b)},
+                    {"similarity", e.similarity},
+                    {"inliers", e.inliers},
+                    {"drift_m", e.drift_m},
+                    {"drift_deg", e.drift_deg},
+                    {"measure_ms", e.measure_ms},
+                    {"found_by", e.by_proximity ? "proximity" : "images"},
+                    {"depth_agreement", e.depth_agreement}};
       if (e.accepted) {
         entry["correction_m"] = e.correction_m;
         entry["correction_deg"] = e.correction_deg;
@@ -554,7 +560,8 @@ OfflineSummary OfflineRunner::report(const Session& s, const Results& r,
   if (const loop::LoopCloser* loop = s.map->loopCloser()) {
     const loop::LoopClosureStats& st = loop->stats();
     text << "  loops        : " << r.loops.size() << " accepted, " << r.loops_rejected.size()
-         << " rejected (" << st.revisits << " keyframes with a verified revisit)\n";
+         << " rejected (" << st.revisits << " keyframes with a revisit candidate, "
+         << st.proximity_revisits << " of them by proximity)\n";
   } else {
     text << "  loops        : loop closure off\n";
   }

@@ -51,7 +51,7 @@ def main():
     off = json.load(open(f"{out}/kitchen_loop_off/report.json"))
     ratio = on["ate"]["rmse"] / off["ate"]["rmse"]
     assert len(on["loops"]) >= 3, f"7-Scenes loop: {len(on['loops'])} loops"
-    assert on["ate"]["rmse"] <= 0.04 and ratio <= 0.75, (on["ate"], off["ate"])
+    assert on["ate"]["rmse"] <= 0.04 and ratio <= 0.6, (on["ate"], off["ate"])
     print(f"7-Scenes loop: {len(on['loops'])} loops, ATE {on['ate']['rmse']*100:.2f} cm vs {off['ate']['rmse']*100:.2f} cm ({ratio:.2f}x)")
     # Re-levelling (issue #12): the first window's up is far off; from keyframe 100 on the map's up
     # is within 5 degrees of the ground truth's dominant horizontal surfaces.

@@ -4,7 +4,7 @@
 #  - the built-in orbit run 1.5 turns: loops on the second turn, every accepted loop true (the two
 #    frames within 0.5 m and 30 degrees of viewing direction in the ground truth), ATE <= 0.5x;
 #  - a straight line through the built-in room: no loop;
-#  - ../shared's 500-frame 7-Scenes loop (seed 1): every loop true, ATE at most 0.75x and <= 4 cm
+#  - ../shared's 500-frame 7-Scenes loop (seed 1): every loop true, ATE at most 0.6x and <= 4 cm
 #    (the full three-seed figures are in README "Loop closure");
 #  - ../shared's 300-frame 7-Scenes set (no revisit): no loop.
 # With CI=true a missing ../shared fails; elsewhere it is skipped (exit 77) saying so.

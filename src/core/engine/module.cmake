@@ -19,6 +19,12 @@ carve_add_tool(carve_bench_engine SOURCES ${CARVE_SOURCE_DIR}/src/tools/bench_en
                DEPS carve_engine_net nlohmann_json::nlohmann_json)
 target_compile_definitions(carve_bench_engine PRIVATE CARVE_NO_OPENCV)  # as in the standalone build
 carve_engine_cuda_memory_stats(carve_bench_engine)
+# The bench's GEMM roof as a user runs it: the tiny fixture's config, --roof 512 and --roof 0.
+add_test(NAME tools_bench_engine_roof
+         COMMAND ${CARVE_SOURCE_DIR}/test/tools/bench_engine_roof_test.sh
+                 $<TARGET_FILE:carve_bench_engine>)
+set_tests_properties(tools_bench_engine_roof PROPERTIES LABELS "core;tools" TIMEOUT 120
+                     SKIP_RETURN_CODE 77)
 
 file(GLOB _tests CONFIGURE_DEPENDS ${CARVE_SOURCE_DIR}/test/core/engine/*_test.cpp)
 if(_tests)

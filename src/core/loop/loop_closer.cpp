@@ -90,6 +90,16 @@ std::string LoopClosureConfig::validate() const {
   positive("max_side_rotation_deg", max_side_rotation_deg);
   positive("max_loop_residual_sigmas", max_loop_residual_sigmas);
   positive("loop_weight", loop_weight);
+  auto fraction = [&out](const char* name, double v) {
+    if (!(v >= 0.0 && v <= 1.0)) out << name << " must be in [0, 1], got " << v << "; ";
+  };
+  fraction("min_covisible", min_covisible);
+  fraction("min_depth_agreement", min_depth_agreement);
+  if (!(depth_agreement.tolerance > 0.0 && depth_agreement.tolerance < 1.0))
+    out << "depth_agreement.tolerance must be in (0, 1), got " << depth_agreement.tolerance << "; ";
+  if (depth_agreement.pixel_stride < 1)
+    out << "depth_agreement.pixel_stride must be >= 1, got " << depth_agreement.pixel_stride
+        << "; ";
   return out.str();
 }
 
@@ -146,11 +156,20 @@ std::vector<LoopEvent> LoopCloser::addWindow(const stream::WindowResult& window)
         break;
       }
     }
+    std::optional<RevisitCandidate> near;
+    if (best == nullptr && config_.proximity_candidates &&
+        keyframes_since_loop_ >= config_.keyframes_between_loops) {
+      near = proximityCandidate(output.keyframe_id);
+      if (near) {
+        best = &*near;
+        ++stats_.proximity_revisits;
+      }
+    }
     if (best == nullptr) continue;
     ++stats_.revisits;
     if (keyframes_since_loop_ < config_.keyframes_between_loops) continue;
     keyframes_since_loop_ = 0;
-    events.push_back(closeLoop(output.keyframe_id, *best));
+    events.push_back(closeLoop(output.keyframe_id, *best, near.has_value()));
   }
   return events;
 }
@@ -171,8 +190,47 @@ void LoopCloser::addKeyframe(const stream::FrameOutput& output, int segment) {
   previous_keyframe_ = output.keyframe_id;
 }
 
-LoopEvent LoopCloser::closeLoop(std::int64_t keyframe_b, const RevisitCandidate& candidate) {
+std::optional<RevisitCandidate> LoopCloser::proximityCandidate(std::int64_t keyframe_b) const {
+  const StoredKeyframe* b = store_.find(keyframe_b);
+  if (b == nullptr || !graph_->hasNode(keyframe_b)) return std::nullopt;
+  const stream::AnchorFrame anchor_b = KeyframeStore::anchor(*b);
+  const geometry::Sim3 S_W_b = graph_->pose(keyframe_b);
+  // In corrected world units: b's depth is in its own, which the graph re-scales.
+  const double radius = config_.max_baseline_depth * medianDepth(anchor_b.depth) * S_W_b.scale;
+  if (!(radius > 0.0)) return std::nullopt;
+  const double min_cos = std::cos(config_.revisit.max_view_angle_deg / kRadToDeg);
+  const auto min_gap_ns =
+      static_cast<std::int64_t>(std::llround(config_.revisit.min_time_gap_s * 1e9));
+  // stamps_ holds this segment's keyframes in id order: those at least min_keyframe_gap
+  // keyframes and min_time_gap_s before b, oldest first.
+  const auto gap = static_cast<std::size_t>(config_.revisit.min_keyframe_gap);
+  if (stamps_.size() <= gap) return std::nullopt;
+  std::size_t left = stamps_.size() - gap;
+  for (auto it = stamps_.begin(); left > 0 && it != stamps_.end(); ++it, --left) {
+    const auto& [id, stamp] = *it;
+    if (stamp > b->stamp_ns - min_gap_ns) break;
+    const StoredKeyframe* a = store_.find(id);
+    if (a == nullptr || !graph_->hasNode(id)) continue;
+    const geometry::Sim3 S_W_a = graph_->pose(id);
+    if ((S_W_a.t - S_W_b.t).norm() > radius) continue;
+    if (S_W_a.R.col(2).dot(S_W_b.R.col(2)) < min_cos) continue;
+    const stream::AnchorFrame anchor_a = KeyframeStore::anchor(*a);
+    const DepthAgreement overlap =
+        measureDepthAgreement(anchor_a.depth, anchor_a.camera, anchor_b.depth, anchor_b.camera,
+                              S_W_a.inverse() * S_W_b, config_.depth_agreement);
+    if (overlap.covisibleFraction() < config_.min_covisible) continue;
+    RevisitCandidate candidate;
+    candidate.keyframe_id = id;
+    candidate.stamp_ns = stamp;
+    return candidate;
+  }
+  return std::nullopt;
+}
+
+LoopEvent LoopCloser::closeLoop(std::int64_t keyframe_b, const RevisitCandidate& candidate,
+                                bool by_proximity) {
   LoopEvent event;
+  event.by_proximity = by_proximity;
   event.segment = segment_;
   event.keyframe_a = candidate.keyframe_id;
   event.keyframe_b = keyframe_b;
@@ -313,6 +371,23 @@ std::optional<geometry::Sim3> LoopCloser::measure(std::int64_t keyframe_a, std::
     why << "the loop window disagrees with its sides' poses by "
         << std::max(event->side_a.pose_rotation_deg, event->side_b.pose_rotation_deg)
         << " deg (max " << config_.max_side_rotation_deg << ")";
+  } else if (const double view_deg = std::acos(std::clamp(S_a_b.R(2, 2), -1.0, 1.0)) * kRadToDeg;
+             view_deg > config_.revisit.max_view_angle_deg) {
+    why << "the views turn " << view_deg << " deg apart (max " << config_.revisit.max_view_angle_deg
+        << ")";
+  } else {
+    const stream::AnchorFrame depth_a = KeyframeStore::anchor(a);
+    const stream::AnchorFrame depth_b = KeyframeStore::anchor(b);
+    const DepthAgreement agreement =
+        measureDepthAgreement(depth_a.depth, depth_a.camera, depth_b.depth, depth_b.camera, S_a_b,
+                              config_.depth_agreement);
+    event->depth_agreement = agreement.agreeingFraction();
+    if (event->depth_agreement < config_.min_depth_agreement) {
+      why << "the loop does not put the two keyframes' depth on each other: "
+          << event->depth_agreement << " of the covisible depth agrees (" << agreement.covisible
+          << " of " << agreement.samples << " covisible; min " << config_.min_depth_agreement
+          << ")";
+    }
   }
   event->reason = why.str();
   if (!event->reason.empty()) return std::nullopt;

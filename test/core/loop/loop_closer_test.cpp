@@ -49,7 +49,7 @@ struct LoopRun {
 };
 
 // The built-in room through Pipeline + LoopCloser, as the offline tool and the nodelet drive them.
-LoopRun runSim(const std::string& spec, bool fail_loops = false) {
+LoopRun runSim(const std::string& spec, bool fail_loops, const LoopClosureConfig& loop_config) {
   LoopRun run;
   stream::GroundTruthEngine::Config gt_config;
   gt_config.corruption = stream::GroundTruthEngine::Corruption::parse(kCorruption);
@@ -61,7 +61,6 @@ LoopRun runSim(const std::string& spec, bool fail_loops = false) {
   }
   stream::PipelineConfig config;
   stream::Pipeline pipeline(config, *engine);
-  const LoopClosureConfig loop_config;
   run.closer = std::make_unique<LoopCloser>(loop_config, *engine);
   const auto dataset = dataset::openDataset(spec);
   auto feed = [&](const std::vector<stream::WindowResult>& results) {
@@ -77,6 +76,11 @@ LoopRun runSim(const std::string& spec, bool fail_loops = false) {
   for (std::size_t i = 0; i < dataset->size(); ++i) feed(pipeline.push(dataset->frame(i)));
   feed(pipeline.flush());
   return run;
+}
+
+LoopRun runSim(const std::string& spec, bool fail_loops = false) {
+  static const LoopClosureConfig defaults;
+  return runSim(spec, fail_loops, defaults);
 }
 
 int accepted(const LoopRun& run) {
@@ -190,6 +194,12 @@ TEST(LoopCloser, ConfigNamesTheBadField) {
   config = defaults;
   config.max_baseline_depth = 0.0;
   EXPECT_NE(config.validate().find("max_baseline_depth"), std::string::npos);
+  config = defaults;
+  config.min_depth_agreement = 1.5;
+  EXPECT_NE(config.validate().find("min_depth_agreement"), std::string::npos);
+  config = defaults;
+  config.depth_agreement.tolerance = 0.0;
+  EXPECT_NE(config.validate().find("depth_agreement.tolerance"), std::string::npos);
 }
 
 TEST(LoopCloser, ClosesTheOrbitsSecondTurnWithTrueLoopsAndPullsItBack) {
@@ -229,6 +239,32 @@ TEST(LoopCloser, ClosesTheOrbitsSecondTurnWithTrueLoopsAndPullsItBack) {
       (run.closer->correctedPose(0)->inverse() * *run.closer->correctedPose(last)).translation();
   EXPECT_LT((after - truth).norm(), (before - truth).norm());
   EXPECT_EQ(run.closer->correctedPoses().size(), run.emitted.size());
+}
+
+TEST(LoopCloser, ClosesByProximityWhereTheImagesProposeNothing) {
+  // Images that never propose (no descriptor correlates to 0.999): only the corrected trajectory
+  // and the keyframes' depth can find and verify the second turn's revisits.
+  LoopClosureConfig blind;
+  blind.revisit.min_similarity = 0.999;
+  const std::string orbit = "sim:frames=300,width=320,height=240,fps=10,path=orbit";
+  const LoopRun run = runSim(orbit, false, blind);
+  ASSERT_GE(accepted(run), 3);
+  EXPECT_EQ(run.closer->stats().proximity_revisits, run.closer->stats().revisits);
+  for (const auto& e : run.events) {
+    if (!e.accepted) continue;
+    EXPECT_TRUE(e.by_proximity);
+    EXPECT_GE(e.depth_agreement, blind.min_depth_agreement);
+    const Eigen::Isometry3d& a = run.gt.at(e.keyframe_a);
+    const Eigen::Isometry3d& b = run.gt.at(e.keyframe_b);
+    EXPECT_LE((a.translation() - b.translation()).norm(), 0.6)
+        << e.keyframe_a << "-" << e.keyframe_b;
+    const double view = std::acos(std::clamp(a.linear().col(2).dot(b.linear().col(2)), -1.0, 1.0));
+    EXPECT_LE(view * 180.0 / M_PI, 30.0);
+    EXPECT_GE(run.index.at(e.keyframe_b), 180);
+  }
+  // Switched off, the same blind images close nothing.
+  blind.proximity_candidates = false;
+  EXPECT_EQ(accepted(runSim(orbit, false, blind)), 0);
 }
 
 TEST(LoopCloser, AStraightLineNeverCloses) {

@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 
 #include "carve_ros/core/geometry/pinhole_camera.h"
+#include "carve_ros/core/loop/depth_agreement.h"
 #include "carve_ros/core/loop/keyframe_store.h"
 #include "carve_ros/core/loop/pose_graph.h"
 #include "carve_ros/core/loop/revisit_detector.h"
@@ -57,6 +58,22 @@ struct LoopClosureConfig {
   // Weight of a loop edge relative to an odometry edge.
   double loop_weight = 1.0;
 
+  // Revisits the images cannot verify (the same table from its other end: the descriptor ranks
+  // such views below unrelated ones and ORB finds no inliers between them): stored keyframes
+  // near the current one in the corrected trajectory -- within max_baseline_depth of its scene
+  // depth and revisit.max_view_angle_deg of its viewing direction, outside the detector's
+  // recent past -- are measured by the engine too when the images found nothing, the oldest
+  // first (the longest loop takes back the most drift). A measured loop of either source must
+  // keep its viewing directions within revisit.max_view_angle_deg as well.
+  bool proximity_candidates = true;
+  // ... and must see what the current keyframe sees before a loop window is spent on them: this
+  // fraction of its depth covisible under the corrected trajectory's relative pose.
+  double min_covisible = 0.5;
+  // Every measured loop (either source) must put the current keyframe's depth on the revisited
+  // one's: this fraction of the covisible depth within depth_agreement.tolerance.
+  double min_depth_agreement = 0.6;
+  DepthAgreementConfig depth_agreement;
+
   std::string validate() const;  // empty = ok, else names the offending field(s)
   static RevisitConfig defaultRevisit();
   static stream::WindowAlignerConfig defaultAlignment();
@@ -69,8 +86,11 @@ struct LoopEvent {
   int segment = 0;
   std::int64_t keyframe_a = 0, keyframe_b = 0;  // older (the revisited place), newer (current)
   std::int64_t stamp_a = 0, stamp_b = 0;
-  double similarity = 0.0;  // revisit detector: global descriptor correlation
-  int inliers = 0;          // ... and RANSAC inliers
+  double similarity = 0.0;    // revisit detector: global descriptor correlation
+  int inliers = 0;            // ... and RANSAC inliers
+  bool by_proximity = false;  // found near in the trajectory, not by the images
+  // The measured loop's DepthAgreement::agreeingFraction (-1: not measured).
+  double depth_agreement = -1.0;
   stream::AlignmentReport side_a, side_b;
   // The loop's disagreement with the chain before the correction (map units / degrees).
   double drift_m = 0.0, drift_deg = 0.0;
@@ -83,8 +103,9 @@ struct LoopEvent {
 
 struct LoopClosureStats {
   std::uint64_t keyframes = 0;
-  std::uint64_t revisits = 0;      // keyframes with a verified revisit candidate
-  std::uint64_t loop_windows = 0;  // measured through the engine
+  std::uint64_t revisits = 0;            // keyframes with a verified revisit candidate
+  std::uint64_t proximity_revisits = 0;  // ... of them found by proximity
+  std::uint64_t loop_windows = 0;        // measured through the engine
   std::uint64_t accepted = 0;
   std::uint64_t rejected = 0;
   double descriptor_ms = 0.0;  // the last keyframe's revisit descriptor + search
@@ -143,7 +164,11 @@ class LoopCloser {
 
  private:
   void addKeyframe(const stream::FrameOutput& output, int segment);
-  LoopEvent closeLoop(std::int64_t keyframe_b, const RevisitCandidate& candidate);
+  // The oldest stored keyframe near keyframe_b in the corrected trajectory that covers what it
+  // sees (proximity_candidates), if any.
+  std::optional<RevisitCandidate> proximityCandidate(std::int64_t keyframe_b) const;
+  LoopEvent closeLoop(std::int64_t keyframe_b, const RevisitCandidate& candidate,
+                      bool by_proximity);
   // Measures the loop; fills event (reason on failure) and returns S_a_b when it holds.
   std::optional<geometry::Sim3> measure(std::int64_t keyframe_a, std::int64_t keyframe_b,
                                         LoopEvent* event);
