@@ -633,14 +633,18 @@ void OfflineRunner::evaluateMapUp(const Results& r, const geometry::Sim3& S_gt_e
   for (std::size_t i = 100; i < r.R_level.size(); ++i)
     max_from_100 = std::max(max_from_100, errorDeg(i));
   const double first = errorDeg(0), last = errorDeg(r.R_level.size() - 1);
+  // The map as it stands at the end: after a re-level that came with the last window.
+  const double end = std::acos(std::clamp(up_map.z(), -1.0, 1.0)) * 180.0 / M_PI;
   (*report)["map_up"] = {{"relevels", r.levels},
                          {"error_deg_first", first},
                          {"error_deg_final", last},
+                         {"error_deg_end", end},
                          {"error_deg_max_from_keyframe_100", max_from_100},
                          {"true_up_in_ground_truth", {up_gt.x(), up_gt.y(), up_gt.z()}},
                          {"truth", "dominant horizontal surfaces of the ground-truth depth"}};
   text << "  map up       : " << first << " deg off the true up at first, " << last
-       << " at the end, " << r.levels.size() << " re-level(s)";
+       << " when the last keyframe was published, " << end << " at the end, " << r.levels.size()
+       << " re-level(s)";
   if (r.R_level.size() > 100) text << ", max " << max_from_100 << " from keyframe 100 on";
   text << "\n";
 }

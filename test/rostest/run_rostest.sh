@@ -78,13 +78,16 @@ if declares compressed_shared_bag; then
 fi
 # <arg name="level_bag"/> + <arg name="level_dataset"/>: 45 frames of the 7-Scenes loop data
 # (sequence frames 600-688, no other test uses them) as a bag, and the dataset spec of the same
-# frames for the test's ground truth.
+# frames for the test's ground truth. CARVE_LEVEL_FRAMES=A:B picks other frames of the loop data
+# (A:A+45; sequence frames 2A to 2A+88), to check a cut from anywhere by hand.
 if declares level_bag; then
   level_data="$shared/data/7scenes_redkitchen_loop"
   require_shared "$level_data/frame-000688.pose.txt"
-  level_dataset="7scenes:$level_data,frames=300:345"
-  make_bag "$bag_dir/7scenes_loop_600_688.bag" "$level_dataset"
-  args+=("level_bag:=$bag_dir/7scenes_loop_600_688.bag" "level_dataset:=$level_dataset")
+  level_frames=${CARVE_LEVEL_FRAMES:-300:345}
+  level_dataset="7scenes:$level_data,frames=$level_frames"
+  level_bag="$bag_dir/7scenes_loop_frames_${level_frames/:/_}.bag"
+  make_bag "$level_bag" "$level_dataset"
+  args+=("level_bag:=$level_bag" "level_dataset:=$level_dataset")
 fi
 if declares tiny_dir; then
   tiny="$shared/fixtures/vggt_tiny"

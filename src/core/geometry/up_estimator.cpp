@@ -125,6 +125,11 @@ std::string UpEstimatorConfig::validate() const {
     return "search_cap_deg " + number(search_cap_deg) + " / mode_cone_deg " +
            number(mode_cone_deg) + ", expected cap > 0, 0 < cone <= 30 and cap + cone < 80";
   }
+  if (!(min_upright_fraction >= 0.0 && min_upright_fraction <= 1.0) ||
+      !(upright_margin_deg >= 0.0 && upright_margin_deg < 90.0)) {
+    return "min_upright_fraction " + number(min_upright_fraction) + " / upright_margin_deg " +
+           number(upright_margin_deg) + ", expected a fraction in [0, 1] and a margin in [0, 90)";
+  }
   if (!(relevel_threshold_deg >= 0.0 && relevel_threshold_deg < 90.0)) {
     return "relevel_threshold_deg " + number(relevel_threshold_deg) + ", expected in [0, 90)";
   }
@@ -386,6 +391,7 @@ UpEstimate UpEstimator::estimate() const {
     if (!(n > 0.0) || !(weight > 0.0)) return;
     double c = sum.dot(up_W_) / n;
     if (c < 0.0) {
+      if (config_.upright_cameras) return;  // faces down: a ceiling, or a wall seen from above
       sum = -sum;
       c = -c;
     }
@@ -422,8 +428,21 @@ UpEstimate UpEstimator::estimate() const {
     for (const auto& m : merged) s += m.dir.dot(d) >= cone_cos ? m.weight : 0.0;
     return s;
   };
+  // The live keyframes' image-up axes in W, for the upright-camera prior.
+  std::vector<Eigen::Vector3d> image_up;
+  if (config_.upright_cameras) {
+    image_up.reserve(keyframes_.size());
+    for (const auto& [id, keyframe] : keyframes_) image_up.push_back(-keyframe.R_W_C.col(1));
+  }
+  const double upright_sin = std::sin(config_.upright_margin_deg * kDegToRad);
+  auto upright = [&](const Eigen::Vector3d& d) {
+    if (image_up.empty()) return true;
+    std::size_t n = 0;
+    for (const auto& y : image_up) n += y.dot(d) >= upright_sin ? 1 : 0;
+    return static_cast<double>(n) >= config_.min_upright_fraction * image_up.size();
+  };
   Eigen::Vector3d best = up_W_;
-  double best_support = support(best);
+  double best_support = upright(best) ? support(best) : 0.0;
   const double spacing = kCandidateSpacingDeg * kDegToRad;
   const double cap_cos = std::cos(cap);
   const int candidates =
@@ -435,7 +454,7 @@ UpEstimate UpEstimator::estimate() const {
     const Eigen::Vector3d d =
         z * up_W_ + rho * std::cos(golden * k) * e1 + rho * std::sin(golden * k) * e2;
     const double s = support(d);
-    if (s > best_support) {
+    if (s > best_support && upright(d)) {
       best = d;
       best_support = s;
     }
@@ -463,7 +482,8 @@ UpEstimate UpEstimator::estimate() const {
   // 4. Support, from the keyframes' own bins.
   auto in_mode = [&](const Eigen::Vector3d& sum) {
     const double n = sum.norm();
-    return n > 0.0 && std::abs(sum.dot(best)) >= cone_cos * n;
+    const double c = config_.upright_cameras ? sum.dot(best) : std::abs(sum.dot(best));
+    return n > 0.0 && c >= cone_cos * n;
   };
   for (const auto& [id, keyframe] : keyframes_) {
     double fraction = 0.0;

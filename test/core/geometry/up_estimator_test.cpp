@@ -226,6 +226,36 @@ TEST(UpEstimator, WallsCannotWinEvenWhenTheyDominate) {
   EXPECT_FALSE(walls_only.proposeRelevel().has_value());
 }
 
+TEST(UpEstimator, ASteeplyPitchedFirstWindowIsLevelledOntoTheFloorNotTheWallAhead) {
+  // Cameras pitched 60 degrees down 1 m from a wall (the 7-Scenes cut at frame 100 looks so at
+  // the counter): floor and table below, the wall's lower part in the top of the image. A map
+  // levelled on the cameras' image-up is 60 degrees off; the wall ahead is 30 degrees from it.
+  std::vector<Eigen::Isometry3d> poses;
+  for (int i = 0; i < 12; ++i) {
+    const Eigen::Vector3d p(-1.5 + 0.25 * i, 2.0, 1.5);
+    const double yaw = 0.15 * std::sin(i);
+    poses.push_back(lookAt(p, p + Eigen::Vector3d(std::sin(yaw), 0.5 * std::cos(yaw), -0.866)));
+  }
+  const Eigen::Vector3d image_up_G = -poses[0].linear().col(1);
+  const Eigen::Matrix3d R_W_G =
+      Eigen::Quaterniond::FromTwoVectors(image_up_G, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Vector3d true_up_W = R_W_G * Eigen::Vector3d::UnitZ();
+  ASSERT_NEAR(angleDeg(true_up_W, Eigen::Vector3d::UnitZ()), 60.0, 0.5);
+  UpEstimator estimator;
+  feed(&estimator, room(true, true), poses, R_W_G, 0.02);
+  EXPECT_LT(angleDeg(estimator.estimate().up_W, true_up_W), 1.5);
+  ASSERT_TRUE(estimator.proposeRelevel().has_value());
+
+  // Without the upright-camera prior the cap must stay at 45 degrees: the floor is outside it
+  // and the wall, sign ignored, is inside: the map would be levelled onto the wall.
+  UpEstimatorConfig signless;
+  signless.upright_cameras = false;
+  signless.search_cap_deg = 45.0;
+  UpEstimator old(signless);
+  feed(&old, room(true, true), poses, R_W_G, 0.02);
+  EXPECT_GT(angleDeg(old.estimate().up_W, true_up_W), 45.0);
+}
+
 TEST(UpEstimator, ConfidenceWeightsTheEvidence) {
   // A large ramp tilted 15 degrees beside the table: more area than the floor in view.
   Scene scene = room(true, true);

@@ -35,19 +35,28 @@ namespace carve::geometry {
 // re-expresses it exactly.
 //
 // Estimate. All keyframes' bins, rotated into W, are searched for the direction within
-// search_cap_deg of the current up that the most weight lies within mode_cone_deg of (sign
-// ignored: floors, table tops and ceilings agree), then mean-shifted to the centre of that mode
-// (refineUpWithNormals' rule, over the whole map and weighted). Walls (90 degrees from up) are
-// outside the cap and cannot win while the map is tilted by less than 45 - mode_cone_deg.
-// Vanishing directions are not used.
+// search_cap_deg of the current up that the most weight lies within mode_cone_deg of, then
+// mean-shifted to the centre of that mode (refineUpWithNormals' rule, over the whole map and
+// weighted). Cameras are taken to be held upright (upright_cameras, the default): a normal
+// counts only for the up it faces (floors and table tops are seen from above; ceilings do not
+// count), and a direction is a candidate only when at least min_upright_fraction of the live
+// keyframes have their image-up axis (-y) at least upright_margin_deg above the plane it is the
+// normal of. That is what tells the counter under a camera pitched 60 degrees down from the wall
+// in front of it (whose normal, facing that camera, points against its image-up), so the cap can
+// be wide enough (72 degrees) to level a first window that far off. Without it, the sign is
+// ignored (floors, table tops and ceilings agree) and walls must stay outside the cap: the map
+// then must not be tilted by more than 45 - mode_cone_deg, set search_cap_deg to 45. Vanishing
+// directions are not used.
 //
 // Memory. A keyframe costs 16 bytes per kept bin (at most max_bins_per_keyframe: 1 KB at the
 // default 64) plus ~140 bytes of pose and bookkeeping: 1160 bytes measured on 7-Scenes. Beyond
 // max_keyframes, the oldest keyframe is folded into one fixed W-frame histogram (6 * 32^2 bins,
 // 96 KB): its evidence stays and follows applyCorrection(), but updatePose() can no longer move
 // it. So memory is bounded by max_keyframes * ~1.2 KB + 96 KB (~6 MB at the default 5000),
-// however long the run. estimate() gathers every live bin, so it costs ~2 ms at 250 keyframes
-// and ~9 ms at 5000 (one core of this machine); call proposeRelevel() once per keyframe or less.
+// however long the run. estimate() gathers every live bin and searches the whole cap, so its
+// cost grows with both: 3.8 ms per keyframe on average over the loop data's 250 with the 72
+// degree cap (~2 ms with 45; ~9 ms at 5000 keyframes then), one core of this machine; call
+// proposeRelevel() once per keyframe or less.
 //
 // Use: W is the published map frame (T_map_C = T_map_chain * T_chain_C). When proposeRelevel()
 // gives R, the caller re-poses the map by it through the loop-closure correction path
@@ -87,8 +96,12 @@ struct UpEstimatorConfig {
 
   // Search: the mode is looked for within search_cap_deg of current_up_W, as the direction the
   // most weight lies within mode_cone_deg of.
-  double search_cap_deg = 45.0;
+  double search_cap_deg = 72.0;
   double mode_cone_deg = 5.0;
+  // The upright-camera prior (see Estimate above).
+  bool upright_cameras = true;
+  double min_upright_fraction = 0.9;
+  double upright_margin_deg = 5.0;
 
   // Re-level when the estimate is more than relevel_threshold_deg from current_up_W and well
   // supported: at least min_keyframes keyframes, min_supporting_keyframes of them with at least
