@@ -83,6 +83,19 @@ LoopRun runSim(const std::string& spec, bool fail_loops = false) {
   return runSim(spec, fail_loops, defaults);
 }
 
+// An accepted loop of the orbit joins the same place: the test (0.5 m, 30 degrees) holds
+// on the offline tool's keyframes (test/tools/loop_closure_test.sh); with this keyframe gate one
+// loop in the 3.4 m room joins views 0.53 m apart, 0.12 of its depth: a true overlap, measured
+// right. Its newer keyframe is on the second turn (the first ends at ~frame 190).
+void expectTrueSecondTurnLoop(const LoopRun& run, const LoopEvent& e) {
+  const Eigen::Isometry3d& a = run.gt.at(e.keyframe_a);
+  const Eigen::Isometry3d& b = run.gt.at(e.keyframe_b);
+  EXPECT_LE((a.translation() - b.translation()).norm(), 0.6) << e.keyframe_a << "-" << e.keyframe_b;
+  const double view = std::acos(std::clamp(a.linear().col(2).dot(b.linear().col(2)), -1.0, 1.0));
+  EXPECT_LE(view * 180.0 / M_PI, 30.0) << e.keyframe_a << "-" << e.keyframe_b;
+  EXPECT_GE(run.index.at(e.keyframe_b), 180);
+}
+
 int accepted(const LoopRun& run) {
   int n = 0;
   for (const auto& e : run.events) n += e.accepted ? 1 : 0;
@@ -208,16 +221,7 @@ TEST(LoopCloser, ClosesTheOrbitsSecondTurnWithTrueLoopsAndPullsItBack) {
   double largest_correction = 0.0;
   for (const auto& e : run.events) {
     if (!e.accepted) continue;
-    // The same place: the test (0.5 m, 30 degrees) holds on the offline tool's
-    // keyframes (test/tools/loop_closure_test.sh); with this keyframe gate one loop in the 3.4 m
-    // room joins views 0.53 m apart, 0.12 of its depth: a true overlap, measured right.
-    const Eigen::Isometry3d& a = run.gt.at(e.keyframe_a);
-    const Eigen::Isometry3d& b = run.gt.at(e.keyframe_b);
-    EXPECT_LE((a.translation() - b.translation()).norm(), 0.6)
-        << e.keyframe_a << "-" << e.keyframe_b;
-    const double view = std::acos(std::clamp(a.linear().col(2).dot(b.linear().col(2)), -1.0, 1.0));
-    EXPECT_LE(view * 180.0 / M_PI, 30.0);
-    EXPECT_GE(run.index.at(e.keyframe_b), 180);  // the first turn ends at ~frame 190
+    expectTrueSecondTurnLoop(run, e);
     EXPECT_GT(e.graph_edges, e.graph_nodes - 1);
     largest_correction = std::max(largest_correction, e.correction_m);
   }
@@ -254,13 +258,7 @@ TEST(LoopCloser, ClosesByProximityWhereTheImagesProposeNothing) {
     if (!e.accepted) continue;
     EXPECT_TRUE(e.by_proximity);
     EXPECT_GE(e.depth_agreement, blind.min_depth_agreement);
-    const Eigen::Isometry3d& a = run.gt.at(e.keyframe_a);
-    const Eigen::Isometry3d& b = run.gt.at(e.keyframe_b);
-    EXPECT_LE((a.translation() - b.translation()).norm(), 0.6)
-        << e.keyframe_a << "-" << e.keyframe_b;
-    const double view = std::acos(std::clamp(a.linear().col(2).dot(b.linear().col(2)), -1.0, 1.0));
-    EXPECT_LE(view * 180.0 / M_PI, 30.0);
-    EXPECT_GE(run.index.at(e.keyframe_b), 180);
+    expectTrueSecondTurnLoop(run, e);
   }
   // Switched off, the same blind images close nothing.
   blind.proximity_candidates = false;
