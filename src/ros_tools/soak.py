@@ -48,11 +48,30 @@ def slope_per_hour(samples):
     return sum((t - mt) * (v - mv) for t, v in samples) / den * 3600.0
 
 
-def find_manager(timeout_s):
+def parent_pid(pid):
+    try:
+        with open("/proc/%d/stat" % pid) as f:
+            # pid (comm) state ppid ...: comm may hold spaces, so split after its ")".
+            return int(f.read().rsplit(")", 1)[1].split()[1])
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def descends_from(pid, ancestor):
+    while pid and pid > 1:
+        if pid == ancestor:
+            return True
+        pid = parent_pid(pid)
+    return False
+
+
+def find_manager(launch_pid, timeout_s):
+    """Our roslaunch's nodelet manager: another one on the machine (a second soak, a bench run)
+    matches the same name, so only a descendant of launch_pid counts."""
     deadline = time.time() + timeout_s
     while time.time() < deadline:
         out = subprocess.run(["pgrep", "-f", "__name:=carve_manager"], capture_output=True, text=True)
-        pids = [int(p) for p in out.stdout.split()]
+        pids = [int(p) for p in out.stdout.split() if descends_from(int(p), launch_pid)]
         if pids:
             return pids[0]
         time.sleep(0.5)
@@ -90,7 +109,7 @@ def main():
     status = {}
     lock = threading.Lock()
     try:
-        pid = find_manager(60)
+        pid = find_manager(launch.pid, 60)
         if pid is None:
             raise SystemExit("soak: the nodelet manager did not start; see " + log.name)
         import rospy
