@@ -21,6 +21,8 @@ store_max_mb: 256.0
 latch: false
 publish_period_s: 1.0
 tf_timeout_s: 0.5
+integration_hold_s: 1.0          # a cloud waits for its window message at most this long (0 = not at all)
+integration_delay_s: 0.1         # and is integrated this long after it
 point_stride: 2
 queue_size: 8
 worker_nice: 0                   # > 0: integration and rebuilds yield the cores to the image path

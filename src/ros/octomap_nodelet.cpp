@@ -3,7 +3,11 @@
 // map that can be rebuilt when poses change (the core's OctomapMapper keeps the keyframes).
 // Clouds wait for TF at their stamp (TfWaiter, ~tf_timeout_s) and are integrated by one WorkerQueue
 // thread; resets (its own ~reset, CarveNodelet's Window.map_reset) and pruning go through the same
-// queue, so they happen in order with the clouds around them.
+// queue, so they happen in order with the clouds around them. The worker holds each cloud until
+// ~integration_delay_s after CarveNodelet's `window` message of its window (IntegrationGate, at
+// most ~integration_hold_s), so integration does not take the cores from the window's output
+// burst while its clouds are still being built and sent; the queue keeps them in order meanwhile
+// and a full queue ends the hold (no cloud is dropped for it).
 // Global corrections (CarveNodelet's MapCorrection: a loop closure, a re-levelling) re-pose the
 // keyframes already in the map: the worker keeps each inserted cloud's stamp -> keyframe id
 // (KeyframeStampIndex, bounded by the mapper's store), the correction is checked in the callback,
@@ -15,6 +19,7 @@
 // nodelet started late, keyframes dropped from the store) are counted and ignored.
 
 #include <atomic>
+#include <chrono>
 #include <future>
 #include <memory>
 #include <mutex>
@@ -41,6 +46,7 @@
 #include "carve_ros/core/mapping/keyframe_pose_correction.h"
 #include "carve_ros/core/mapping/keyframe_stamp_index.h"
 #include "carve_ros/ros/conversions.h"
+#include "carve_ros/ros/integration_gate.h"
 #include "carve_ros/ros/map_conversions.h"
 #include "carve_ros/ros/map_publisher.h"
 #include "carve_ros/ros/octomap_params.h"
@@ -96,6 +102,7 @@ class OctomapNodelet : public nodelet::Nodelet {
     carve::PointCloud cloud_C;
     Eigen::Isometry3d T_W_C = Eigen::Isometry3d::Identity();
     std::int64_t stamp_ns = 0;                          // kCloud: the cloud's header stamp
+    IntegrationGate::Clock::time_point ready_at;        // kCloud: when its transform was there
     carve::mapping::KeyframePoseCorrection correction;  // kCorrection: poses in ~frame_id
     std::string reason;                                 // kReset; kCorrection: what it is
     std::shared_ptr<std::promise<void>> done;           // kReset from the service
@@ -134,6 +141,7 @@ class OctomapNodelet : public nodelet::Nodelet {
   ros::WallTimer publish_timer_, diagnostics_timer_,
       prune_timer_;  // wall time: a paused bag clock must not stop them
   std::unique_ptr<diagnostic_updater::Updater> diagnostics_;
+  std::unique_ptr<IntegrationGate> gate_;  // the worker holds each cloud until its window is out
   std::unique_ptr<carve::WorkerQueue<Job>> worker_;
   std::atomic<bool> shut_down_{false};
 
@@ -144,6 +152,8 @@ class OctomapNodelet : public nodelet::Nodelet {
   std::mutex stats_mutex_;
   std::uint64_t clouds_in_ = 0, clouds_inserted_ = 0, clouds_rejected_ = 0, resets_ = 0;
   std::uint64_t errors_ = 0;
+  std::uint64_t clouds_held_ = 0, holds_timed_out_ = 0, holds_flushed_ = 0;
+  double last_hold_ms_ = 0.0;
   std::uint64_t corrections_applied_ = 0, corrections_rejected_ = 0, keyframes_reposed_ = 0;
   std::uint64_t correction_stamps_ignored_ = 0, keyframes_corrected_on_arrival_ = 0;
   std::string last_correction_;
@@ -191,6 +201,8 @@ void OctomapNodelet::onInit() {
   queue.name = getName() + " worker";
   queue.capacity = static_cast<std::size_t>(config_.queue_size);
   queue.nice = config_.worker_nice;  // its ray-casting threads inherit it
+  gate_ =
+      std::make_unique<IntegrationGate>(config_.integration_hold_s, config_.integration_delay_s);
   worker_ = std::make_unique<carve::WorkerQueue<Job>>(
       queue, [this](Job& job) { handle(job); },
       [this](const std::string& what) { noteProblem(what, true); });
@@ -249,6 +261,10 @@ void OctomapNodelet::cloudCallback(const sensor_msgs::PointCloud2ConstPtr& cloud
   request.stamp = cloud->header.stamp;
   request.ready = [this, job](const geometry_msgs::TransformStamped& T_W_C) {
     job->T_W_C = fromTransform(T_W_C.transform);
+    job->ready_at = IntegrationGate::Clock::now();
+    gate_->cloudReady(job->stamp_ns);
+    // Holding must never cost a cloud: with the queue about full, the held one goes now.
+    if (worker_->size() + 1 >= static_cast<std::size_t>(config_.queue_size)) gate_->flush();
     worker_->push(std::move(*job));
   };
   request.missing = [this](const std::string& why) {
@@ -259,9 +275,13 @@ void OctomapNodelet::cloudCallback(const sensor_msgs::PointCloud2ConstPtr& cloud
 
 void OctomapNodelet::windowCallback(const carve_ros::WindowConstPtr& window) {
   ScopedLogName log_name(getName());
-  if (shut_down_ || !window->map_reset) return;
+  if (shut_down_) return;
   try {
-    onMapReset(*window);
+    if (window->map_reset) onMapReset(*window);  // first: it releases the old map's held cloud
+    if (!window->frame_stamps.empty()) {
+      gate_->windowOut(static_cast<std::int64_t>(window->frame_stamps.back().toNSec()),
+                       window->map_reset);
+    }
   } catch (const std::exception& e) {
     noteProblem(std::string("window callback: ") + e.what(), false);
   }
@@ -351,6 +371,7 @@ std::shared_future<void> OctomapNodelet::queueReset(const std::string& reason) {
   job.done = std::make_shared<std::promise<void>>();
   std::shared_future<void> done = job.done->get_future().share();
   worker_->clear();  // clouds of the old map that have not been integrated yet
+  gate_->flush();    // and the one the worker holds: integrated at once, then cleared
   worker_->push(std::move(job), /*keep=*/true);
   return done;
 }
@@ -375,6 +396,18 @@ void OctomapNodelet::handle(Job& job) {
       return;
     case Job::Kind::kCloud:
       break;
+  }
+  const IntegrationGate::Release release = gate_->wait(job.stamp_ns, job.ready_at);
+  if (release == IntegrationGate::Release::kShutdown) return;
+  if (release != IntegrationGate::Release::kNotHeld) {
+    const double held_ms =
+        std::chrono::duration<double, std::milli>(IntegrationGate::Clock::now() - job.ready_at)
+            .count();
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++clouds_held_;
+    if (release == IntegrationGate::Release::kTimeout) ++holds_timed_out_;
+    if (release == IntegrationGate::Release::kFlushed) ++holds_flushed_;
+    last_hold_ms_ = held_ms;
   }
   const ros::WallTime start = ros::WallTime::now();
   const auto late_pose = stamps_.takeLatePose(job.stamp_ns);  // a correction came before it
@@ -483,6 +516,10 @@ void OctomapNodelet::produceDiagnostics(diagnostic_updater::DiagnosticStatusWrap
   status.add("clouds received", clouds_in_);
   status.add("waiting for TF (clouds, corrections)", tf_waiter_ ? tf_waiter_->numWaiting() : 0);
   status.add("clouds inserted", clouds_inserted_);
+  status.add("clouds held for their window", clouds_held_);
+  status.add("holds ended by ~integration_hold_s", holds_timed_out_);
+  status.add("holds ended early (queue full, reset)", holds_flushed_);
+  status.add("last hold (ms)", last_hold_ms_);
   status.add("clouds dropped (behind)", dropped);
   status.add("clouds rejected", clouds_rejected_);
   status.add("errors caught", errors_);
@@ -531,6 +568,7 @@ void OctomapNodelet::shutdown() {
   correction_sub_.shutdown();
   cloud_sub_.shutdown();
   if (tf_waiter_) tf_waiter_->shutdown();
+  if (gate_) gate_->shutdown();  // the worker may be holding a cloud
   reset_srv_.shutdown();
   clear_srv_.shutdown();
   save_srv_.shutdown();

@@ -81,6 +81,15 @@ const std::vector<ParamEntry<O>>& octomapNodeletParams() {
           "tf_timeout_s", [](O & c) -> auto& { return c.tf_timeout_s; },
           "how long a cloud (or a correction in another frame) waits for its transform at its "
           "stamp; dropped and counted after"),
+      param<double, O>(
+          "integration_hold_s", [](O & c) -> auto& { return c.integration_hold_s; },
+          "a cloud waits for CarveNodelet's window message of its window (so integration does "
+          "not slow the window's outputs) at most this long (s) after its transform arrived; in "
+          "order, never dropped for it (a full queue ends the wait); 0 = integrate at once"),
+      param<double, O>(
+          "integration_delay_s", [](O & c) -> auto& { return c.integration_delay_s; },
+          "a window's clouds are integrated this long (s) after its window message: other "
+          "subscribers are still receiving the window's clouds"),
       param<int, O>(
           "point_stride", [](O & c) -> auto& { return c.point_stride; },
           "use every N-th pixel of the organised input cloud"),
@@ -128,6 +137,10 @@ std::string validate(const OctomapNodeletConfig& config) {
     return "~store_max_mb must be in [0, 1e6] MB (0 = unbounded)";
   if (!(config.prune_period_s >= 0 && config.prune_period_s <= 1e6))
     return "~prune_period_s must be >= 0 s (0 = never)";
+  if (!(config.integration_hold_s >= 0 && config.integration_hold_s <= 10))
+    return "~integration_hold_s must be in [0, 10] s (0 = integrate at once)";
+  if (!(config.integration_delay_s >= 0 && config.integration_delay_s <= 10))
+    return "~integration_delay_s must be in [0, 10] s";
   if (config.point_stride < 1) return "~point_stride must be >= 1";
   if (config.queue_size < 1 || config.queue_size > 1000) return "~queue_size must be in [1, 1000]";
   if (config.worker_nice < 0 || config.worker_nice > 19)

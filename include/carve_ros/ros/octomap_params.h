@@ -27,6 +27,10 @@ struct OctomapNodeletConfig {
   bool latch = false;             // latch the map topics (octomap_server: latch)
   double publish_period_s = 1.0;  // map topics are published at most this often, and only on change
   double tf_timeout_s = 0.5;      // how long a cloud waits for map -> camera
+  // A cloud is integrated integration_delay_s after the `window` message of its window, and at
+  // most integration_hold_s after its transform arrived; hold 0 = at once. See IntegrationGate.
+  double integration_hold_s = 1.0;
+  double integration_delay_s = 0.1;
   int point_stride = 2;           // use every N-th pixel of the organised input cloud
   int queue_size = 8;             // clouds waiting for integration (oldest dropped beyond)
   int worker_nice = 0;            // CPU priority of integration and rebuilds (0 normal .. 19)
