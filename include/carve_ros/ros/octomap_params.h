@@ -31,9 +31,9 @@ struct OctomapNodeletConfig {
   // most integration_hold_s after its transform arrived; hold 0 = at once. See IntegrationGate.
   double integration_hold_s = 1.0;
   double integration_delay_s = 0.1;
-  int point_stride = 2;           // use every N-th pixel of the organised input cloud
-  int queue_size = 8;             // clouds waiting for integration (oldest dropped beyond)
-  int worker_nice = 0;            // CPU priority of integration and rebuilds (0 normal .. 19)
+  int point_stride = 2;              // use every N-th pixel of the organised input cloud
+  int queue_size = 8;                // clouds waiting for integration (oldest dropped beyond)
+  int worker_nice = 0;               // CPU priority of integration and rebuilds (0 normal .. 19)
   std::string save_path = "map.bt";  // ~save_map with an empty path writes here
   OnReset on_reset = OnReset::kClear;
   double prune_period_s = 30.0;  // octomap's prune (same voxels, less memory) this often
