@@ -624,17 +624,20 @@ void OfflineRunner::evaluateMapUp(const Results& r, const geometry::Sim3& S_gt_e
     R_gt_map = eval::mapOrientation(gt, est);
   }
   const Eigen::Vector3d up_map = (R_gt_map.transpose() * up_gt).normalized();
-  // The map frame in force when keyframe i was published, expressed in the final one.
-  auto errorDeg = [&](std::size_t i) {
-    const Eigen::Vector3d z = r.R_level_now * r.R_level[i].transpose() * Eigen::Vector3d::UnitZ();
+  // The angle of a map frame's z axis (expressed in the final map frame) to the true up.
+  auto upErrorDeg = [&](const Eigen::Vector3d& z) {
     return std::acos(std::clamp(z.dot(up_map), -1.0, 1.0)) * 180.0 / M_PI;
+  };
+  // The map frame in force when keyframe i was published.
+  auto errorDeg = [&](std::size_t i) {
+    return upErrorDeg(r.R_level_now * r.R_level[i].transpose() * Eigen::Vector3d::UnitZ());
   };
   double max_from_100 = 0.0;
   for (std::size_t i = 100; i < r.R_level.size(); ++i)
     max_from_100 = std::max(max_from_100, errorDeg(i));
   const double first = errorDeg(0), last = errorDeg(r.R_level.size() - 1);
   // The map as it stands at the end: after a re-level that came with the last window.
-  const double end = std::acos(std::clamp(up_map.z(), -1.0, 1.0)) * 180.0 / M_PI;
+  const double end = upErrorDeg(Eigen::Vector3d::UnitZ());
   (*report)["map_up"] = {{"relevels", r.levels},
                          {"error_deg_first", first},
                          {"error_deg_final", last},

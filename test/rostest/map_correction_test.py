@@ -14,6 +14,7 @@ from sensor_msgs import point_cloud2
 from sensor_msgs.msg import PointCloud2, PointField
 
 from carve_ros.msg import MapCorrection
+from carve_bag_checks import nodelet_diagnostics
 
 WALL_X = 3.025  # a voxel centre at 5 cm: every wall point lies in one layer of voxels
 DISPLACED_BY = 0.5
@@ -109,10 +110,9 @@ class MapCorrectionTest(unittest.TestCase):
 
     @classmethod
     def on_diagnostics(cls, msg):
-        for s in msg.status:
-            name = s.name.lstrip("/")
-            if name.endswith(": octomap") or name == "octomap":
-                cls.diag = {kv.key: kv.value for kv in s.values}
+        found = nodelet_diagnostics(msg)
+        if "octomap" in found:
+            cls.diag = found["octomap"]
 
     @classmethod
     def on_centres(cls, msg):

@@ -10,6 +10,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import PointCloud2
 
 from carve_ros.msg import Window
+from carve_bag_checks import nodelet_diagnostics
 # CarveNodelet's organised cloud of a frontal wall, TF, and the polling helper.
 from map_correction_test import CAMERA_FRAME, WALL_X, transform, wait_for, wall_cloud
 
@@ -37,10 +38,9 @@ class OctomapHoldTest(unittest.TestCase):
 
     @classmethod
     def on_diagnostics(cls, msg):
-        for s in msg.status:
-            name = s.name.lstrip("/")
-            if name.endswith(": octomap") or name == "octomap":
-                cls.diag = {kv.key: kv.value for kv in s.values}
+        found = nodelet_diagnostics(msg)
+        if "octomap" in found:
+            cls.diag = found["octomap"]
 
     @classmethod
     def stamp(cls, frame):

@@ -1,6 +1,7 @@
 #include "carve_ros/core/loop/depth_agreement.h"
 
 #include <cmath>
+#include <sstream>
 #include <string>
 
 #include "carve_ros/core/common/error.h"
@@ -21,6 +22,14 @@ void checkMap(const cv::Mat& depth, const geometry::PinholeCamera& camera, const
 
 }  // namespace
 
+std::string DepthAgreementConfig::validate() const {
+  std::ostringstream out;
+  if (!(tolerance > 0.0 && tolerance < 1.0))
+    out << "tolerance must be in (0, 1), got " << tolerance << "; ";
+  if (pixel_stride < 1) out << "pixel_stride must be >= 1, got " << pixel_stride << "; ";
+  return out.str();
+}
+
 DepthAgreement measureDepthAgreement(const cv::Mat& depth_a,
                                      const geometry::PinholeCamera& camera_a,
                                      const cv::Mat& depth_b,
@@ -29,33 +38,28 @@ DepthAgreement measureDepthAgreement(const cv::Mat& depth_a,
                                      const DepthAgreementConfig& config) {
   checkMap(depth_a, camera_a, "a");
   checkMap(depth_b, camera_b, "b");
-  if (!(config.tolerance > 0.0 && config.tolerance < 1.0) || config.pixel_stride < 1)
-    throw Error("measureDepthAgreement: tolerance must be in (0, 1) and pixel_stride >= 1, got " +
-                std::to_string(config.tolerance) + " and " + std::to_string(config.pixel_stride));
+  if (const std::string problem = config.validate(); !problem.empty())
+    throw Error("measureDepthAgreement: " + problem);
   const Eigen::Matrix3d sR = S_a_b.scale * S_a_b.R;
+  const geometry::PixelRays rays_b(camera_b);
   DepthAgreement out;
-  for (int v = 0; v < depth_b.rows; v += config.pixel_stride) {
-    const float* row = depth_b.ptr<float>(v);
-    for (int u = 0; u < depth_b.cols; u += config.pixel_stride) {
-      const float d = row[u];
-      if (!geometry::validDepth(d)) continue;
-      ++out.samples;
-      const Eigen::Vector3d p = sR * (camera_b.ray(u, v) * d) + S_a_b.t;
-      if (!(p.z() > 0.0)) continue;
-      const double ua = camera_a.fx * p.x() / p.z() + camera_a.cx;
-      const double va = camera_a.fy * p.y() / p.z() + camera_a.cy;
-      const int iu = static_cast<int>(std::lround(ua)), iv = static_cast<int>(std::lround(va));
-      if (iu < 0 || iv < 0 || iu >= depth_a.cols || iv >= depth_a.rows) continue;
-      const float da = depth_a.at<float>(iv, iu);
-      if (!geometry::validDepth(da)) continue;
-      ++out.covisible;
-      const double relative = (p.z() - da) / da;
-      if (std::abs(relative) <= config.tolerance)
-        ++out.agreeing;
-      else if (relative < -config.tolerance)
-        ++out.in_front;
-    }
-  }
+  geometry::forEachValidPixel(depth_b, config.pixel_stride, [&](int u, int v, float d) {
+    ++out.samples;
+    const Eigen::Vector3d p = sR * rays_b.point(u, v, d) + S_a_b.t;  // in a's camera
+    const auto pixel = geometry::projectPoint(camera_a, p);
+    if (!pixel) return;
+    const int iu = static_cast<int>(std::lround(pixel->x()));
+    const int iv = static_cast<int>(std::lround(pixel->y()));
+    if (iu < 0 || iv < 0 || iu >= depth_a.cols || iv >= depth_a.rows) return;
+    const float da = depth_a.at<float>(iv, iu);
+    if (!geometry::validDepth(da)) return;
+    ++out.covisible;
+    const double relative = (p.z() - da) / da;
+    if (std::abs(relative) <= config.tolerance)
+      ++out.agreeing;
+    else if (relative < -config.tolerance)
+      ++out.in_front;
+  });
   return out;
 }
 

@@ -95,11 +95,8 @@ std::string LoopClosureConfig::validate() const {
   };
   fraction("min_covisible", min_covisible);
   fraction("min_depth_agreement", min_depth_agreement);
-  if (!(depth_agreement.tolerance > 0.0 && depth_agreement.tolerance < 1.0))
-    out << "depth_agreement.tolerance must be in (0, 1), got " << depth_agreement.tolerance << "; ";
-  if (depth_agreement.pixel_stride < 1)
-    out << "depth_agreement.pixel_stride must be >= 1, got " << depth_agreement.pixel_stride
-        << "; ";
+  // Its fields by their full name: depth_agreement.tolerance ...
+  if (const std::string e = depth_agreement.validate(); !e.empty()) out << "depth_agreement." << e;
   return out.str();
 }
 
@@ -191,6 +188,10 @@ void LoopCloser::addKeyframe(const stream::FrameOutput& output, int segment) {
 }
 
 std::optional<RevisitCandidate> LoopCloser::proximityCandidate(std::int64_t keyframe_b) const {
+  // stamps_ holds this segment's keyframes in id order: those at least min_keyframe_gap
+  // keyframes and min_time_gap_s before b, oldest first.
+  const auto gap = static_cast<std::size_t>(config_.revisit.min_keyframe_gap);
+  if (stamps_.size() <= gap) return std::nullopt;
   const StoredKeyframe* b = store_.find(keyframe_b);
   if (b == nullptr || !graph_->hasNode(keyframe_b)) return std::nullopt;
   const stream::AnchorFrame anchor_b = KeyframeStore::anchor(*b);
@@ -201,10 +202,6 @@ std::optional<RevisitCandidate> LoopCloser::proximityCandidate(std::int64_t keyf
   const double min_cos = std::cos(config_.revisit.max_view_angle_deg / kRadToDeg);
   const auto min_gap_ns =
       static_cast<std::int64_t>(std::llround(config_.revisit.min_time_gap_s * 1e9));
-  // stamps_ holds this segment's keyframes in id order: those at least min_keyframe_gap
-  // keyframes and min_time_gap_s before b, oldest first.
-  const auto gap = static_cast<std::size_t>(config_.revisit.min_keyframe_gap);
-  if (stamps_.size() <= gap) return std::nullopt;
   std::size_t left = stamps_.size() - gap;
   for (auto it = stamps_.begin(); left > 0 && it != stamps_.end(); ++it, --left) {
     const auto& [id, stamp] = *it;

@@ -1,5 +1,7 @@
 #pragma once
 
+#include <string>
+
 #include <opencv2/core.hpp>
 
 #include "carve_ros/core/geometry/pinhole_camera.h"
@@ -26,6 +28,9 @@ struct DepthAgreementConfig {
   // |depth_b in a - depth_a| <= tolerance * depth_a agrees; below (1 - tolerance) it is in front.
   double tolerance = 0.05;
   int pixel_stride = 4;  // b's pixels sampled every stride in each direction
+
+  // Empty when valid, else each offending field named ("tolerance must be in (0, 1), got 0; ").
+  std::string validate() const;
 };
 
 // depth_a/depth_b: CV_32FC1 in each keyframe's own units (NaN or <= 0 = invalid) on the grids of
