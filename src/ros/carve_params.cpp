@@ -226,7 +226,9 @@ const std::vector<ParamEntry<C>>& carveNodeletParams() {
           alignMethodNames(), "how a window is aligned to the map through its shared frames"),
       enumParam<carve::stream::OverlapPolicy, C>(
           "overlap_policy", [](C & c) -> auto& { return c.pipeline.overlap_policy; },
-          overlapPolicyNames(), "which window's output a frame seen twice keeps"),
+          overlapPolicyNames(),
+          "what a frame two windows saw is published with; fuse: the mean of their poses (a "
+          "window's last overlap frames wait for the next window; first: no wait)"),
       enumParam<carve::stream::DepthResolution, C>(
           "output_resolution", [](C & c) -> auto& { return c.pipeline.output.resolution; },
           depthResolutionNames(), "resolution of the published depth and clouds"),

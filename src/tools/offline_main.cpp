@@ -34,6 +34,8 @@ void usage(std::ostream& out) {
                                    window whose predicted peak fits in the free memory
   --keyframe-disparity PX          keyframe gate (px at 518 width; 0 = every frame) [0]
   --align METHOD                   window alignment (see README) [median_scale_points]
+  --overlap-policy P               a frame two windows saw: first | latest | best_confidence |
+                                   fuse (the mean of their poses) [fuse]
   --scale-mode none|fixed|metric_depth|external_trajectory  [none; the last two use the dataset's ground truth]
   --fixed-scale X
   --map-alignment gravity|camera   map frame: z up at the first camera, or its optical frame [gravity]
@@ -101,6 +103,8 @@ int main(int argc, char** argv) {
         options.keyframe_disparity_px = std::stod(value());
       else if (arg == "--align")
         options.align = value();
+      else if (arg == "--overlap-policy")
+        options.overlap_policy = value();
       else if (arg == "--scale-mode")
         options.scale_mode = value();
       else if (arg == "--map-alignment")

@@ -293,6 +293,7 @@ stream::PipelineConfig OfflineRunner::pipelineConfig() const {
   }
   config.keyframes.min_disparity_px = options_.keyframe_disparity_px;
   config.alignment.method = stream::alignMethodFromName(options_.align);
+  config.overlap_policy = stream::overlapPolicyFromName(options_.overlap_policy);
   config.scale.mode = stream::scaleModeFromName(options_.scale_mode);
   if (stream::mapAlignmentFromName(options_.map_alignment) == stream::MapAlignment::kOdom) {
     throw Error(
@@ -520,6 +521,7 @@ OfflineSummary OfflineRunner::report(const Session& s, const Results& r,
                  {"windows_rejected", r.windows_rejected},
                  {"window_size", options_.window},
                  {"overlap", options_.overlap},
+                 {"overlap_policy", options_.overlap_policy},
                  {"scale_mode", stream::scaleModeName(scale.mode)},
                  {"scale", scale.scale},
                  {"scale_metric", scale.metric},

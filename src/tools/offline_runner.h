@@ -29,6 +29,7 @@ struct OfflineOptions {
   int overlap = 4;
   double keyframe_disparity_px = 0.0;
   std::string align = "median_scale_points";
+  std::string overlap_policy = "fuse";  // first | latest | best_confidence | fuse
   std::string scale_mode = "none";
   double fixed_scale = 1.0;
   std::string map_alignment = "gravity";  // gravity | camera (odom needs a robot: nodelet only)

@@ -4,8 +4,8 @@
 #  - the built-in orbit run 1.5 turns: loops on the second turn, every accepted loop true (the two
 #    frames within 0.5 m and 30 degrees of viewing direction in the ground truth), ATE <= 0.5x;
 #  - a straight line through the built-in room: no loop;
-#  - ../shared's 500-frame 7-Scenes loop (seed 1): every loop true, ATE at most 0.6x and <= 4 cm
-#    (the full three-seed figures are in README "Loop closure");
+#  - ../shared's 500-frame 7-Scenes loop, seeds 1-3 (the issue's proof): every loop true, ATE at
+#    most 0.5x and <= 4 cm on each seed (the figures are in README "Loop closure");
 #  - ../shared's 300-frame 7-Scenes set (no revisit): no loop.
 # With CI=true a missing ../shared fails; elsewhere it is skipped (exit 77) saying so.
 set -euo pipefail
@@ -13,12 +13,12 @@ root=$(cd "$(dirname "$0")/../.." && pwd)
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 carve="$root/scripts/carve"
-corrupt="depth=0.02,trans=0.01,rot=0.5,fov=0.03,drift_rot=0.5,drift_scale=0.02,seed=1"
+corrupt() { echo "depth=0.02,trans=0.01,rot=0.5,fov=0.03,drift_rot=0.5,drift_scale=0.02,seed=$1"; }
 shared="${CARVE_SHARED_DIR:-$root/../shared}"
 
-run() {  # name dataset on|off
-  "$carve" offline --dataset "$2" --corrupt "$corrupt" --loop-closure "$3" --no-depth --no-map \
-    --quiet --out "$out/$1" > "$out/$1.txt"
+run() {  # name dataset on|off [seed, default 1]
+  "$carve" offline --dataset "$2" --corrupt "$(corrupt "${4:-1}")" --loop-closure "$3" --no-depth \
+    --no-map --quiet --out "$out/$1" > "$out/$1.txt"
 }
 run orbit_on "sim:frames=300,width=320,height=240,fps=10,path=orbit" on
 run orbit_off "sim:frames=300,width=320,height=240,fps=10,path=orbit" off
@@ -31,8 +31,10 @@ for d in 7scenes_redkitchen_loop 7scenes_redkitchen; do
   fi
 done
 if [ $have_shared = 1 ]; then
-  run kitchen_loop_on "7scenes:$shared/data/7scenes_redkitchen_loop" on
-  run kitchen_loop_off "7scenes:$shared/data/7scenes_redkitchen_loop" off
+  for seed in 1 2 3; do
+    run "kitchen_loop_on$seed" "7scenes:$shared/data/7scenes_redkitchen_loop" on "$seed"
+    run "kitchen_loop_off$seed" "7scenes:$shared/data/7scenes_redkitchen_loop" off "$seed"
+  done
   run kitchen "7scenes:$shared/data/7scenes_redkitchen" on
 fi
 /usr/bin/python3 "$root/test/tools/loop_closure_check.py" "$out" $have_shared

@@ -52,7 +52,8 @@ const std::vector<std::pair<std::string, OverlapPolicy>>& overlapPolicyNames() {
   static const std::vector<std::pair<std::string, OverlapPolicy>> kNames = {
       {"first", OverlapPolicy::kFirst},
       {"latest", OverlapPolicy::kLatest},
-      {"best_confidence", OverlapPolicy::kBestConfidence}};
+      {"best_confidence", OverlapPolicy::kBestConfidence},
+      {"fuse", OverlapPolicy::kFuse}};
   return kNames;
 }
 
@@ -346,6 +347,8 @@ WindowResult Pipeline::runWindow(const Window& window) {
     auto it = held_.find(c.keyframe_id);
     if (it == held_.end()) {
       held_.emplace(c.keyframe_id, std::move(c));
+    } else if (config_.overlap_policy == OverlapPolicy::kFuse) {
+      fuse(std::move(c), &it->second);
     } else if (config_.overlap_policy == OverlapPolicy::kLatest ||
                c.mean_confidence > it->second.mean_confidence) {
       it->second = std::move(c);
@@ -415,6 +418,20 @@ geometry::Sim3 Pipeline::placeRestartedChain(const engine::WindowPrediction& pre
   S_W_L.R = T_W_C.linear() * T_L_C0.linear().transpose();
   S_W_L.t = T_W_C.translation() - S_W_L.scale * (S_W_L.R * T_L_C0.translation());
   return S_W_L;
+}
+
+void Pipeline::fuse(Candidate&& newer, Candidate* held) {
+  // Each window weighs the same: the newer one is 1 / (n + 1) of the mean of n + 1 poses.
+  const int n = held->windows_fused;
+  const double w = 1.0 / (n + 1);
+  const Eigen::Quaterniond q_held(held->T_W_C.linear());
+  const Eigen::Quaterniond q_newer(newer.T_W_C.linear());
+  Eigen::Isometry3d T_W_C = Eigen::Isometry3d::Identity();
+  T_W_C.linear() = q_held.slerp(w, q_newer).normalized().toRotationMatrix();
+  T_W_C.translation() = (1.0 - w) * held->T_W_C.translation() + w * newer.T_W_C.translation();
+  *held = std::move(newer);
+  held->T_W_C = T_W_C;
+  held->windows_fused = n + 1;
 }
 
 void Pipeline::releaseHeld(bool all, WindowResult* result) {

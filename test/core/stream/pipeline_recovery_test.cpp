@@ -260,7 +260,8 @@ INSTANTIATE_TEST_SUITE_P(
                       RecoveryCase{Fault::kGarbageDepth, 3, OverlapPolicy::kFirst},
                       RecoveryCase{Fault::kGarbageDepth, 5, OverlapPolicy::kFirst},
                       RecoveryCase{Fault::kThrow, 5, OverlapPolicy::kLatest},
-                      RecoveryCase{Fault::kGarbageDepth, 5, OverlapPolicy::kBestConfidence}),
+                      RecoveryCase{Fault::kGarbageDepth, 5, OverlapPolicy::kBestConfidence},
+                      RecoveryCase{Fault::kThrow, 3, OverlapPolicy::kFuse}),
     recoveryCaseName);
 
 TEST(PipelineRecovery, OneOrTwoRejectionsDoNotRestart) {

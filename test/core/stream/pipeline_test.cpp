@@ -1,7 +1,9 @@
 #include "carve_ros/core/stream/pipeline.h"
 
+#include <cstring>
 #include <functional>
 #include <iostream>
+#include <map>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -62,6 +64,16 @@ double ateOf(const std::vector<FrameOutput>& outputs, const SyntheticScene& scen
   return testing::ateRmse(est, gt, with_scale, scale);
 }
 
+// Per-pixel depth noise and per-frame pose noise, as the ground-truth engine's streaming
+// corruption.
+Corruption noisyPredictions() {
+  Corruption c;
+  c.depth_noise = 0.02;
+  c.trans_noise = 0.01;
+  c.rot_noise_deg = 0.5;
+  return c;
+}
+
 class Policies : public ::testing::TestWithParam<OverlapPolicy> {};
 
 TEST_P(Policies, ChainingExactWindowsRecoversThePoses) {
@@ -99,18 +111,63 @@ TEST_P(Policies, ChainingExactWindowsRecoversThePoses) {
 
 INSTANTIATE_TEST_SUITE_P(All, Policies,
                          ::testing::Values(OverlapPolicy::kFirst, OverlapPolicy::kLatest,
-                                           OverlapPolicy::kBestConfidence),
+                                           OverlapPolicy::kBestConfidence, OverlapPolicy::kFuse),
                          [](const auto& info) { return overlapPolicyName(info.param); });
+
+// The same noisy stream under kFirst, kLatest and kFuse: a frame two windows saw is published by
+// kFuse at the mean of the two windows' poses (kFirst's and kLatest's) with the newer window's
+// depth; every other frame is the same under all three.
+TEST(Pipeline, FusePublishesTheMeanOfTheWindowsPosesOfASharedFrame) {
+  SyntheticScene scene;
+  const Corruption c = noisyPredictions();
+  std::map<OverlapPolicy, std::map<std::int64_t, FrameOutput>> by_policy;
+  for (OverlapPolicy policy :
+       {OverlapPolicy::kFirst, OverlapPolicy::kLatest, OverlapPolicy::kFuse}) {
+    SyntheticEngine engine(scene, c, 3);
+    PipelineConfig config = smallConfig();
+    config.overlap_policy = policy;
+    Pipeline pipeline(config, engine);
+    const StreamRun run = runAll(pipeline, scene, 40);
+    ASSERT_EQ(run.outputs.size(), 40u);
+    for (const FrameOutput& o : run.outputs) by_policy[policy][o.index] = o;
+    // The trajectory keeps what was published.
+    for (const KeyframePose& k : pipeline.trajectory().entries()) {
+      EXPECT_TRUE(k.T_W_C.isApprox(by_policy[policy][k.index].T_W_C, 1e-12)) << k.index;
+    }
+  }
+  int shared = 0;
+  for (const auto& [index, fused] : by_policy[OverlapPolicy::kFuse]) {
+    const FrameOutput& first = by_policy[OverlapPolicy::kFirst][index];
+    const FrameOutput& latest = by_policy[OverlapPolicy::kLatest][index];
+    ASSERT_EQ(fused.depth.size(), latest.depth.size());
+    ASSERT_TRUE(fused.depth.isContinuous() && latest.depth.isContinuous());
+    EXPECT_EQ(std::memcmp(fused.depth.data, latest.depth.data, fused.depth.total() * sizeof(float)),
+              0)
+        << index;  // bit for bit, NaNs included
+    if (first.window_id == latest.window_id) {
+      EXPECT_TRUE(fused.T_W_C.isApprox(first.T_W_C, 1e-12)) << index;
+      continue;
+    }
+    ++shared;
+    const Eigen::Vector3d mid = 0.5 * (first.T_W_C.translation() + latest.T_W_C.translation());
+    EXPECT_LT((fused.T_W_C.translation() - mid).norm(), 1e-9) << index;
+    const double apart = geometry::rotationDistance(first.T_W_C.linear(), latest.T_W_C.linear());
+    EXPECT_GT(apart, 1e-4) << index;  // the noise makes the two windows disagree
+    EXPECT_NEAR(geometry::rotationDistance(fused.T_W_C.linear(), first.T_W_C.linear()), apart / 2,
+                1e-9);
+    EXPECT_NEAR(geometry::rotationDistance(fused.T_W_C.linear(), latest.T_W_C.linear()), apart / 2,
+                1e-9);
+    EXPECT_EQ(fused.window_id, latest.window_id);
+  }
+  EXPECT_EQ(shared, 7 * 3);  // 8 windows of 8 sharing 3 frames each
+}
 
 class ChainMethods : public ::testing::TestWithParam<AlignMethod> {};
 
 TEST_P(ChainMethods, NoisyWindowsWithOutliersChainWithSmallDrift) {
   SyntheticScene scene;
-  Corruption c;
-  c.depth_noise = 0.02;
+  Corruption c = noisyPredictions();
   c.outlier_fraction = 0.3;
-  c.trans_noise = 0.01;
-  c.rot_noise_deg = 0.5;
   c.fov_error = 0.03;
   SyntheticEngine engine(scene, c, 7);
   PipelineConfig config = smallConfig();
@@ -254,6 +311,7 @@ TEST(Pipeline, ConfigValidationNamesTheField) {
   SyntheticEngine engine(scene, {}, 1);
   EXPECT_THROW(Pipeline(config, engine), Error);
   EXPECT_EQ(overlapPolicyFromName("best_confidence"), OverlapPolicy::kBestConfidence);
+  EXPECT_EQ(overlapPolicyFromName("fuse"), OverlapPolicy::kFuse);
   EXPECT_THROW(scaleModeFromName("gps"), Error);
 }
 
@@ -270,7 +328,10 @@ TEST(Pipeline, ResetStartsANewChain) {
   }
   ASSERT_EQ(results.size(), 1u);
   EXPECT_TRUE(results[0].first_in_chain);
-  EXPECT_EQ(results[0].frames.size(), 8u);
+  // The default policy (fuse) holds the 3 frames the next window shares: frames 0-4 of the new
+  // chain, nothing of the old one.
+  ASSERT_EQ(results[0].frames.size(), 5u);
+  for (int k = 0; k < 5; ++k) EXPECT_EQ(results[0].frames[k].index, k);
 }
 
 }  // namespace

@@ -22,10 +22,12 @@
 
 namespace carve::stream {
 
-// Which window's output a frame seen by two windows keeps. kFirst emits at once; the others
-// hold a window's last K frames until the next window has seen them (latency of one window).
-enum class OverlapPolicy { kFirst, kLatest, kBestConfidence };
-// {"first", "latest", "best_confidence"}.
+// What a frame seen by two windows is published with. kFirst emits at once; the others hold a
+// window's last K frames until the next window has seen them (latency of one window). kFuse:
+// the mean of the windows' poses of the frame (their independent per-frame errors average out)
+// with the newest window's depth and camera, which saw the frame nearer its reference frame.
+enum class OverlapPolicy { kFirst, kLatest, kBestConfidence, kFuse };
+// {"first", "latest", "best_confidence", "fuse"}.
 const std::vector<std::pair<std::string, OverlapPolicy>>& overlapPolicyNames();
 OverlapPolicy overlapPolicyFromName(const std::string& name);
 std::string overlapPolicyName(OverlapPolicy policy);
@@ -41,7 +43,7 @@ struct PipelineConfig {
   // applied to the window's prediction right after the engine and before alignment (see
   // applyCalibration()). kCalibrated rejects a window with a frame without a valid calibration.
   IntrinsicsConfig intrinsics;
-  OverlapPolicy overlap_policy = OverlapPolicy::kFirst;
+  OverlapPolicy overlap_policy = OverlapPolicy::kFuse;
   // Recovery: after this many consecutive rejected windows (any reason) the chain restarts
   // from the newest keyframes instead of aligning forever against stale shared frames (a
   // covered lens, a whip-pan). 0 = never restart. See "Segments" below.
@@ -148,7 +150,10 @@ class Pipeline {
     std::int64_t keyframe_id = 0;
     double mean_confidence = 0.0;
     std::optional<geometry::PinholeCamera> camera_estimated;  // set when calibrated
+    int windows_fused = 1;  // kFuse: how many windows' poses T_W_C is the mean of
   };
+  // kFuse: held takes newer's prediction, its pose the running mean of both.
+  static void fuse(Candidate&& newer, Candidate* held);
 
   WindowResult runWindow(const Window& window);
   // Rolls the window back, or restarts the chain after too many rejections in a row.
