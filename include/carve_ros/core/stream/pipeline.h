@@ -43,7 +43,8 @@ struct PipelineConfig {
   // applied to the window's prediction right after the engine and before alignment (see
   // applyCalibration()). kCalibrated rejects a window with a frame without a valid calibration.
   IntrinsicsConfig intrinsics;
-  OverlapPolicy overlap_policy = OverlapPolicy::kFuse;
+  // kFirst: the newest frames' poses (and TF) at once. scripts/carve offline defaults to kFuse.
+  OverlapPolicy overlap_policy = OverlapPolicy::kFirst;
   // Recovery: after this many consecutive rejected windows (any reason) the chain restarts
   // from the newest keyframes instead of aligning forever against stale shared frames (a
   // covered lens, a whip-pan). 0 = never restart. See "Segments" below.
