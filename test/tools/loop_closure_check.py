@@ -48,15 +48,16 @@ def main():
     if not have_shared:
         return
     # Issue #12's goal on every seed: ATE with loop closure <= 0.5x without and <= 4 cm.
+    loop_reports = {}
     for seed in (1, 2, 3):
-        on = check_loops(f"{out}/kitchen_loop_on{seed}")
+        on = loop_reports[seed] = check_loops(f"{out}/kitchen_loop_on{seed}")
         off = json.load(open(f"{out}/kitchen_loop_off{seed}/report.json"))
         ratio = on["ate"]["rmse"] / off["ate"]["rmse"]
         assert len(on["loops"]) >= 3, f"7-Scenes loop seed {seed}: {len(on['loops'])} loops"
         assert on["ate"]["rmse"] <= 0.04 and ratio <= 0.5, (seed, on["ate"], off["ate"])
         print(f"7-Scenes loop seed {seed}: {len(on['loops'])} loops, ATE {on['ate']['rmse']*100:.2f} cm "
               f"vs {off['ate']['rmse']*100:.2f} cm ({ratio:.3f}x)")
-    on = json.load(open(f"{out}/kitchen_loop_on1/report.json"))
+    on = loop_reports[1]
     # Re-levelling (issue #12): the first window's up is far off; from keyframe 100 on the map's up
     # is within 5 degrees of the ground truth's dominant horizontal surfaces.
     up = on["map_up"]
