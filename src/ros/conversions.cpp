@@ -105,16 +105,14 @@ sensor_msgs::ImagePtr toImageMessage(const cv::Mat& image, const std::string& en
   return msg;
 }
 
-// One point of toOrganisedCloud's layout: x y z at 0 4 8, rgb at 16, confidence at 20, the rest
-// zero.
+// One point of toOrganisedCloud's layout: x y z at 0 4 8, rgb at 12, confidence at 16, no
+// padding (PCL's 32-byte PointXYZRGB layout would add 60 % to every copy and socket write).
 struct CloudPoint {
   float xyz[3];
-  std::uint32_t pad0;
   std::uint32_t rgb;
   float confidence;
-  std::uint32_t pad1[2];
 };
-static_assert(sizeof(CloudPoint) == 32, "toOrganisedCloud's point_step");
+static_assert(sizeof(CloudPoint) == 20, "toOrganisedCloud's point_step");
 
 }  // namespace
 
@@ -192,9 +190,9 @@ sensor_msgs::PointCloud2Ptr toOrganisedCloud(const cv::Mat& depth_m, const cv::M
     f.count = 1;
     return f;
   };
-  cloud->fields = {field("x", 0), field("y", 4), field("z", 8), field("rgb", 16),
-                   field("confidence", 20)};
-  cloud->point_step = 32;
+  cloud->fields = {field("x", 0), field("y", 4), field("z", 8), field("rgb", 12),
+                   field("confidence", 16)};
+  cloud->point_step = sizeof(CloudPoint);
   const std::uint64_t row_step = std::uint64_t{cloud->point_step} * cloud->width;
   if (row_step > std::numeric_limits<std::uint32_t>::max()) {
     throw carve::Error("toOrganisedCloud: depth of width " + std::to_string(depth_m.cols) +

@@ -563,7 +563,8 @@ OfflineSummary OfflineRunner::report(const Session& s, const Results& r,
     const loop::LoopClosureStats& st = loop->stats();
     text << "  loops        : " << r.loops.size() << " accepted, " << r.loops_rejected.size()
          << " rejected (" << st.revisits << " keyframes with a revisit candidate, "
-         << st.proximity_revisits << " of them by proximity)\n";
+         << st.proximity_revisits << " of them by proximity; " << st.proximity_checks
+         << " covisibility tests)\n";
   } else {
     text << "  loops        : loop closure off\n";
   }

@@ -11,6 +11,8 @@
 #include <vector>
 
 #include <cv_bridge/cv_bridge.h>
+#include <pcl/point_types.h>
+#include <pcl_conversions/pcl_conversions.h>
 #include <sensor_msgs/image_encodings.h>
 
 #include "carve_ros/core/common/error.h"
@@ -328,7 +330,7 @@ TEST(ConversionsTest, CameraInfoFollowsRep104Layout) {
   EXPECT_EQ(back.height, 480);
 }
 
-TEST(ConversionsTest, OrganisedCloudHasPclXyzrgbLayoutAndUnprojectsDepth) {
+TEST(ConversionsTest, OrganisedCloudIsPackedXyzRgbConfidenceAndUnprojectsDepth) {
   cv::Mat depth(2, 3, CV_32FC1, cv::Scalar(2.0f));
   depth.at<float>(1, 2) = std::numeric_limits<float>::quiet_NaN();
   cv::Mat rgb(2, 3, CV_8UC3, cv::Scalar(10, 20, 30));
@@ -337,35 +339,38 @@ TEST(ConversionsTest, OrganisedCloudHasPclXyzrgbLayoutAndUnprojectsDepth) {
   const auto cloud = toOrganisedCloud(depth, rgb, conf, camera, std_msgs::Header());
   EXPECT_EQ(cloud->height, 2u);
   EXPECT_EQ(cloud->width, 3u);
-  EXPECT_EQ(cloud->point_step, 32u);
+  EXPECT_EQ(cloud->point_step, 20u);
   EXPECT_FALSE(cloud->is_dense);
   ASSERT_EQ(cloud->fields.size(), 5u);
   EXPECT_EQ(cloud->fields[3].name, "rgb");
-  EXPECT_EQ(cloud->fields[3].offset, 16u);
+  EXPECT_EQ(cloud->fields[3].offset, 12u);
+  EXPECT_EQ(cloud->fields[4].name, "confidence");
+  EXPECT_EQ(cloud->fields[4].offset, 16u);
   auto point = [&](int v, int u) {
-    return reinterpret_cast<const float*>(&cloud->data[v * cloud->row_step + u * 32]);
+    return reinterpret_cast<const float*>(&cloud->data[v * cloud->row_step + u * 20]);
   };
   // Pixel (u=0, v=0): x = (0-1)/2*2 = -1, y = (0-0.5)/4*2 = -0.25, z = 2.
   EXPECT_FLOAT_EQ(point(0, 0)[0], -1.0f);
   EXPECT_FLOAT_EQ(point(0, 0)[1], -0.25f);
   EXPECT_FLOAT_EQ(point(0, 0)[2], 2.0f);
-  EXPECT_FLOAT_EQ(point(0, 0)[5], 3.5f);
+  EXPECT_FLOAT_EQ(point(0, 0)[4], 3.5f);
   EXPECT_TRUE(std::isnan(point(1, 2)[0]));
   std::uint32_t packed;
-  std::memcpy(&packed, &cloud->data[16], 4);
+  std::memcpy(&packed, &cloud->data[12], 4);
   EXPECT_EQ(packed & 0xffffffu, (10u << 16) | (20u << 8) | 30u);
 }
 
 // toOrganisedCloud written the plain way (per pixel at<>, the pinhole maths inline, a zeroed
-// buffer): the reference its message must equal byte for byte.
+// buffer; x y z rgb confidence, 20 bytes a point): the reference its message must equal byte
+// for byte.
 std::vector<std::uint8_t> referenceCloudData(const cv::Mat& depth, const cv::Mat& rgb,
                                              const cv::Mat& confidence,
                                              const carve::geometry::PinholeCamera& camera) {
-  std::vector<std::uint8_t> data(static_cast<std::size_t>(depth.rows) * depth.cols * 32, 0);
+  std::vector<std::uint8_t> data(static_cast<std::size_t>(depth.rows) * depth.cols * 20, 0);
   const float nan = std::numeric_limits<float>::quiet_NaN();
   for (int v = 0; v < depth.rows; ++v) {
     for (int u = 0; u < depth.cols; ++u) {
-      std::uint8_t* point = &data[(static_cast<std::size_t>(v) * depth.cols + u) * 32];
+      std::uint8_t* point = &data[(static_cast<std::size_t>(v) * depth.cols + u) * 20];
       const float z = depth.at<float>(v, u);
       float xyz[3] = {nan, nan, nan};
       if (std::isfinite(z) && z > 0.0f) {
@@ -383,9 +388,9 @@ std::vector<std::uint8_t> referenceCloudData(const cv::Mat& depth, const cv::Mat
         const cv::Vec3b& c = rgb.at<cv::Vec3b>(row, col);
         packed = 0xff000000u | (std::uint32_t{c[0]} << 16) | (std::uint32_t{c[1]} << 8) | c[2];
       }
-      std::memcpy(point + 16, &packed, 4);
+      std::memcpy(point + 12, &packed, 4);
       const float conf = confidence.empty() ? 1.0f : confidence.at<float>(v, u);
-      std::memcpy(point + 20, &conf, 4);
+      std::memcpy(point + 16, &conf, 4);
     }
   }
   return data;
@@ -422,7 +427,7 @@ TEST(ConversionsTest, OrganisedCloudEqualsAReferenceUnprojectionByteForByte) {
     header.frame_id = "cam";
     const auto cloud = toOrganisedCloud(depth, rgb, confidence, camera, header);
     EXPECT_EQ(cloud->header.frame_id, "cam");
-    EXPECT_EQ(cloud->row_step, 32u * c.width);
+    EXPECT_EQ(cloud->row_step, 20u * c.width);
     EXPECT_TRUE(cloud->data == referenceCloudData(depth, rgb, confidence, camera));
   }
   // Views with row padding are read through their row pointers.
@@ -438,6 +443,39 @@ TEST(ConversionsTest, OrganisedCloudEqualsAReferenceUnprojectionByteForByte) {
       toOrganisedCloud(depth(roi), rgb(roi), confidence(roi), camera, std_msgs::Header());
   EXPECT_TRUE(cloud->data == referenceCloudData(depth(roi).clone(), rgb(roi).clone(),
                                                 confidence(roi).clone(), camera));
+}
+
+TEST(ConversionsTest, PclReadsTheCloudAsPointXyzrgbByFieldName) {
+  // What a PCL user does with the topic: pcl::fromROSMsg maps the fields by name, whatever the
+  // offsets, so the packed layout reads as PointXYZRGB point for point.
+  cv::Mat depth(3, 4, CV_32FC1);
+  cv::randu(depth, cv::Scalar(0.5), cv::Scalar(5.0));
+  depth.at<float>(2, 1) = 0.0f;  // a hole: NaN in both
+  cv::Mat rgb(3, 4, CV_8UC3);
+  cv::randu(rgb, cv::Scalar::all(0), cv::Scalar::all(256));
+  const carve::geometry::PinholeCamera camera{3.0, 3.5, 1.5, 1.0, 4, 3};
+  const auto cloud = toOrganisedCloud(depth, rgb, cv::Mat(), camera, std_msgs::Header());
+  pcl::PointCloud<pcl::PointXYZRGB> pcl_cloud;
+  pcl::fromROSMsg(*cloud, pcl_cloud);
+  ASSERT_EQ(pcl_cloud.width, 4u);
+  ASSERT_EQ(pcl_cloud.height, 3u);
+  for (int v = 0; v < 3; ++v) {
+    for (int u = 0; u < 4; ++u) {
+      const pcl::PointXYZRGB& p = pcl_cloud.at(u, v);
+      const float* xyz = reinterpret_cast<const float*>(&cloud->data[v * cloud->row_step + u * 20]);
+      if (u == 1 && v == 2) {
+        EXPECT_TRUE(std::isnan(p.z));
+      } else {
+        EXPECT_FLOAT_EQ(p.x, xyz[0]);
+        EXPECT_FLOAT_EQ(p.y, xyz[1]);
+        EXPECT_FLOAT_EQ(p.z, depth.at<float>(v, u));
+      }
+      const cv::Vec3b c = rgb.at<cv::Vec3b>(v, u);
+      EXPECT_EQ(p.r, c[0]);
+      EXPECT_EQ(p.g, c[1]);
+      EXPECT_EQ(p.b, c[2]);
+    }
+  }
 }
 
 TEST(ConversionsTest, PoseRoundTrip) {

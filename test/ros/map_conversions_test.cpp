@@ -150,7 +150,7 @@ TEST(MapConversionsTest, FieldBeyondThePointIsAnError) {
   sensor_msgs::PointCloud2 cloud = organised();
   field(cloud, "z")->offset = 40;
   EXPECT_EQ(errorOf(cloud),
-            "PointCloud2 3x2: field 'z' offset 40 + 4*1 bytes = 44 > point_step 32");
+            "PointCloud2 3x2: field 'z' offset 40 + 4*1 bytes = 44 > point_step 20");
   cloud = organised();
   field(cloud, "rgb")->offset = 30;
   EXPECT_NE(errorOf(cloud).find("field 'rgb' offset 30"), std::string::npos);
@@ -175,8 +175,9 @@ TEST(MapConversionsTest, SizesThatWrapInUint32AreErrors) {
   cloud.row_step = 1u << 31;
   EXPECT_NE(errorOf(cloud).find("bytes < row_step*height 4294967296"), std::string::npos)
       << errorOf(cloud);
-  // point_step * width = 2^32.
+  // point_step * width = 2^32 (a driver's 32-byte points).
   cloud = organised();
+  cloud.point_step = 32;
   cloud.width = 1u << 27;
   cloud.height = 1;
   cloud.row_step = 32u << 27;  // wraps to 0 itself
@@ -184,7 +185,7 @@ TEST(MapConversionsTest, SizesThatWrapInUint32AreErrors) {
   // Short data.
   cloud = organised();
   cloud.data.resize(cloud.data.size() - 1);
-  EXPECT_NE(errorOf(cloud).find("data has 191 bytes < row_step*height 192"), std::string::npos);
+  EXPECT_NE(errorOf(cloud).find("data has 119 bytes < row_step*height 120"), std::string::npos);
 }
 
 TEST(MapConversionsTest, StrideMustBePositive) {

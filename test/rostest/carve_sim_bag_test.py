@@ -10,7 +10,7 @@ from std_srvs.srv import Trigger
 
 from carve_bag_checks import OutputRecorder, ate_rmse, check_camera_info
 
-CLOUD_FIELDS = [("x", 0, 7), ("y", 4, 7), ("z", 8, 7), ("rgb", 16, 7), ("confidence", 20, 7)]
+CLOUD_FIELDS = [("x", 0, 7), ("y", 4, 7), ("z", 8, 7), ("rgb", 12, 7), ("confidence", 16, 7)]
 
 
 class CarveSimBagTest(unittest.TestCase):
@@ -49,11 +49,11 @@ class CarveSimBagTest(unittest.TestCase):
             matched += 1
         self.assertGreater(matched, 0)
 
-    def test_3_clouds_are_organised_pcl_xyzrgb(self):
+    def test_3_clouds_are_organised_xyz_rgb_confidence(self):
         self.assertGreater(len(self.rec.clouds), 0)
         for header, width, height, point_step, fields, is_dense in self.rec.clouds:
             self.assertGreater(height, 1, "cloud is not organised")
-            self.assertEqual(point_step, 32)
+            self.assertEqual(point_step, 20)
             self.assertFalse(is_dense)
             self.assertEqual(fields, CLOUD_FIELDS)
             self.assertEqual(header.frame_id, self.camera_frame)

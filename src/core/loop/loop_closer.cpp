@@ -80,6 +80,8 @@ std::string LoopClosureConfig::validate() const {
   }
   if (keyframes_between_loops < 0)
     out << "keyframes_between_loops must be >= 0, got " << keyframes_between_loops << "; ";
+  if (max_proximity_checks < 1)
+    out << "max_proximity_checks must be >= 1, got " << max_proximity_checks << "; ";
   auto positive = [&out](const char* name, double v) {
     if (!(v > 0.0) || !std::isfinite(v)) out << name << " must be > 0, got " << v << "; ";
   };
@@ -187,7 +189,7 @@ void LoopCloser::addKeyframe(const stream::FrameOutput& output, int segment) {
   previous_keyframe_ = output.keyframe_id;
 }
 
-std::optional<RevisitCandidate> LoopCloser::proximityCandidate(std::int64_t keyframe_b) const {
+std::optional<RevisitCandidate> LoopCloser::proximityCandidate(std::int64_t keyframe_b) {
   // stamps_ holds this segment's keyframes in id order: those at least min_keyframe_gap
   // keyframes and min_time_gap_s before b, oldest first.
   const auto gap = static_cast<std::size_t>(config_.revisit.min_keyframe_gap);
@@ -202,8 +204,13 @@ std::optional<RevisitCandidate> LoopCloser::proximityCandidate(std::int64_t keyf
   const double min_cos = std::cos(config_.revisit.max_view_angle_deg / kRadToDeg);
   const auto min_gap_ns =
       static_cast<std::int64_t>(std::llround(config_.revisit.min_time_gap_s * 1e9));
+
+  // The pose tests are cheap; the covisibility test reprojects a depth map: at most
+  // max_proximity_checks of them per keyframe.
+  int checks_left = config_.max_proximity_checks;
   std::size_t left = stamps_.size() - gap;
-  for (auto it = stamps_.begin(); left > 0 && it != stamps_.end(); ++it, --left) {
+  for (auto it = stamps_.begin(); checks_left > 0 && left > 0 && it != stamps_.end();
+       ++it, --left) {
     const auto& [id, stamp] = *it;
     if (stamp > b->stamp_ns - min_gap_ns) break;
     const StoredKeyframe* a = store_.find(id);
@@ -211,6 +218,8 @@ std::optional<RevisitCandidate> LoopCloser::proximityCandidate(std::int64_t keyf
     const geometry::Sim3 S_W_a = graph_->pose(id);
     if ((S_W_a.t - S_W_b.t).norm() > radius) continue;
     if (S_W_a.R.col(2).dot(S_W_b.R.col(2)) < min_cos) continue;
+    --checks_left;
+    ++stats_.proximity_checks;
     const stream::AnchorFrame anchor_a = KeyframeStore::anchor(*a);
     const DepthAgreement overlap =
         measureDepthAgreement(anchor_a.depth, anchor_a.camera, anchor_b.depth, anchor_b.camera,

@@ -213,6 +213,9 @@ TEST(LoopCloser, ConfigNamesTheBadField) {
   config = defaults;
   config.depth_agreement.tolerance = 0.0;
   EXPECT_NE(config.validate().find("depth_agreement.tolerance"), std::string::npos);
+  config = defaults;
+  config.max_proximity_checks = 0;
+  EXPECT_NE(config.validate().find("max_proximity_checks must be >= 1, got 0"), std::string::npos);
 }
 
 TEST(LoopCloser, ClosesTheOrbitsSecondTurnWithTrueLoopsAndPullsItBack) {
@@ -263,6 +266,31 @@ TEST(LoopCloser, ClosesByProximityWhereTheImagesProposeNothing) {
   // Switched off, the same blind images close nothing.
   blind.proximity_candidates = false;
   EXPECT_EQ(accepted(runSim(orbit, false, blind)), 0);
+}
+
+TEST(LoopCloser, TestsAtMostMaxProximityChecksNearKeyframesPerKeyframe) {
+  // The blind orbit's second turn passes near many first-turn keyframes. With a covisibility no
+  // view reaches, none passes: uncapped, every keyframe tests all of them (a depth reprojection
+  // each); capped, at most max_proximity_checks.
+  LoopClosureConfig blind;
+  blind.revisit.min_similarity = 0.999;
+  blind.min_covisible = 1.0;
+  const std::string orbit = "sim:frames=300,width=160,height=120,fps=10,path=orbit";
+  blind.max_proximity_checks = 1000000;
+  const LoopRun uncapped = runSim(orbit, false, blind);
+  blind.max_proximity_checks = 2;
+  const LoopRun capped = runSim(orbit, false, blind);
+  const LoopClosureStats& u = uncapped.closer->stats();
+  const LoopClosureStats& c = capped.closer->stats();
+  std::printf("covisibility tests: uncapped %llu, capped at 2 per keyframe %llu (%llu keyframes)\n",
+              static_cast<unsigned long long>(u.proximity_checks),
+              static_cast<unsigned long long>(c.proximity_checks),
+              static_cast<unsigned long long>(c.keyframes));
+  ASSERT_EQ(u.keyframes, c.keyframes);
+  EXPECT_GT(u.proximity_checks, 2 * c.proximity_checks);  // the case the cap is for
+  EXPECT_LE(c.proximity_checks, 2 * c.keyframes);
+  EXPECT_GT(c.proximity_checks, c.keyframes / 4);  // capped, not switched off
+  EXPECT_EQ(accepted(uncapped), 0);
 }
 
 TEST(LoopCloser, AStraightLineNeverCloses) {

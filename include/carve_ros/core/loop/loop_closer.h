@@ -69,6 +69,10 @@ struct LoopClosureConfig {
   // ... and must see what the current keyframe sees before a loop window is spent on them: this
   // fraction of its depth covisible under the corrected trajectory's relative pose.
   double min_covisible = 0.5;
+  // At most this many near keyframes (the oldest first) get that test per keyframe: each test
+  // reprojects a depth map, and a camera that stays in one room has hundreds of stored
+  // keyframes near it.
+  int max_proximity_checks = 16;
   // Every measured loop (either source) must put the current keyframe's depth on the revisited
   // one's: this fraction of the covisible depth within depth_agreement.tolerance.
   double min_depth_agreement = 0.6;
@@ -105,6 +109,7 @@ struct LoopClosureStats {
   std::uint64_t keyframes = 0;
   std::uint64_t revisits = 0;            // keyframes with a verified revisit candidate
   std::uint64_t proximity_revisits = 0;  // ... of them found by proximity
+  std::uint64_t proximity_checks = 0;    // covisibility tests run (max_proximity_checks each)
   std::uint64_t loop_windows = 0;        // measured through the engine
   std::uint64_t accepted = 0;
   std::uint64_t rejected = 0;
@@ -166,7 +171,7 @@ class LoopCloser {
   void addKeyframe(const stream::FrameOutput& output, int segment);
   // The oldest stored keyframe near keyframe_b in the corrected trajectory that covers what it
   // sees (proximity_candidates), if any.
-  std::optional<RevisitCandidate> proximityCandidate(std::int64_t keyframe_b) const;
+  std::optional<RevisitCandidate> proximityCandidate(std::int64_t keyframe_b);
   LoopEvent closeLoop(std::int64_t keyframe_b, const RevisitCandidate& candidate,
                       bool by_proximity);
   // Measures the loop; fills event (reason on failure) and returns S_a_b when it holds.
