@@ -3,6 +3,7 @@
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 
+#include <cmath>
 #include <cstdio>
 
 #include "carve_ros/core/common/error.h"
@@ -96,6 +97,45 @@ TEST(CarveBranch, NonzeroGateChangesTheOutputs) {
   EXPECT_GT(token_change, 1e-3);
   EXPECT_GT(pose_change, 1e-6);
   EXPECT_GT(depth_change, 1e-6);
+}
+
+// The block's formula written with the modules' own forward() and PyTorch's attention maths.
+at::Tensor plainFusion(HighresFusionBlock& block, const at::Tensor& low, const at::Tensor& high,
+                       int64_t heads) {
+  const int64_t frames = low.size(0), nl = low.size(1), nh = high.size(1), dim = low.size(2);
+  const at::Tensor q = block->q->forward(block->norm_q->forward(low))
+                           .view({frames, nl, heads, dim / heads})
+                           .transpose(1, 2);
+  const at::Tensor kv = block->kv->forward(block->norm_kv->forward(high))
+                            .view({frames, nh, 2, heads, dim / heads})
+                            .permute({2, 0, 3, 1, 4});
+  const at::Tensor weights =
+      at::softmax(at::matmul(q, kv[0].transpose(-2, -1)) / std::sqrt(double(dim / heads)), -1);
+  const at::Tensor fused = at::matmul(weights, kv[1]).transpose(1, 2).reshape({frames, nl, dim});
+  return low + block->gate * block->proj->forward(fused);
+}
+
+TEST(CarveBranch, FusionBlockIsItsFormulaInFloat32AndBfloat16) {
+  at::manual_seed(3);
+  at::NoGradGuard no_grad;
+  const int64_t dim = 64, heads = 4;
+  HighresFusionBlock block(dim, heads, 0.0);
+  for (auto& p : block->parameters()) p.copy_(at::randn_like(p) * 0.2);
+  block->gate.fill_(0.7);
+  const at::Tensor low = at::randn({2, 12, dim});
+  const at::Tensor high = at::randn({2, 40, dim});
+  const at::Tensor expected = plainFusion(block, low, high, heads);
+  const double fp32_error = (block->forward(low, high) - expected).abs().max().item<double>();
+  block->to(at::kBFloat16);
+  const at::Tensor bf16 =
+      block->forward(low.to(at::kBFloat16), high.to(at::kBFloat16)).to(at::kFloat);
+  const double bf16_error = (bf16 - expected).abs().max().item<double>();
+  const double scale = expected.abs().max().item<double>();
+  std::printf("  fusion block: max |error| fp32 %.2e, bf16 %.2e (max |output| %.2f)\n", fp32_error,
+              bf16_error, scale);
+  EXPECT_LT(fp32_error, 1e-5 * scale);
+  EXPECT_LT(bf16_error, 0.05 * scale);  // bf16 keeps 8 bits of mantissa
+  EXPECT_GT(bf16_error, 0.0);           // it did run in bf16
 }
 
 TEST(CarveBranch, RejectsAMisshapenHighresInput) {
