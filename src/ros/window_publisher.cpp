@@ -7,7 +7,6 @@
 #include <boost/make_shared.hpp>
 
 #include <algorithm>
-#include <future>
 #include <map>
 #include <vector>
 
@@ -234,19 +233,10 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
     path_.header.stamp = summary->header.stamp;
     path_pub_.publish(boost::make_shared<nav_msgs::Path>(path_));
   }
-  if (points_pub_.getNumSubscribers() > 0 && !window.frames.empty()) {
-    // Two stages in step: the next cloud is built on a helper thread while roscpp serialises
-    // this one for the subscribers in other processes (each about half of a cloud's cost).
-    auto build = [&window, &headers](std::size_t i) {
-      const carve::stream::FrameOutput& frame = window.frames[i];
-      return toOrganisedCloud(frame.depth, frame.rgb, frame.confidence, frame.camera, headers[i]);
-    };
-    std::future<sensor_msgs::PointCloud2Ptr> next = std::async(std::launch::async, build, 0);
-    for (std::size_t i = 0; i < window.frames.size(); ++i) {
-      const sensor_msgs::PointCloud2Ptr cloud = next.get();
-      if (i + 1 < window.frames.size()) next = std::async(std::launch::async, build, i + 1);
-      points_pub_.publish(cloud);
-    }
+  for (std::size_t i = 0; i < window.frames.size() && points_pub_.getNumSubscribers() > 0; ++i) {
+    const carve::stream::FrameOutput& frame = window.frames[i];
+    points_pub_.publish(
+        toOrganisedCloud(frame.depth, frame.rgb, frame.confidence, frame.camera, headers[i]));
   }
   if (!window.first_in_chain) window_pub_.publish(summary);
   return (ros::WallTime::now() - start).toSec() * 1e3;
