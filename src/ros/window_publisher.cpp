@@ -209,21 +209,21 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
     tf_buffer_->canTransform(config_.odom_frame, cameraFrame(window.frames.back()),
                              poses.back().header.stamp, ros::Duration(config_.tf_timeout_s), &why);
   }
-  // Every frame's light outputs first (pose, TF, depth, CameraInfo), then the clouds, the one
-  // costly part (~10 MB each at 640x480): a TF or depth consumer does not wait for them.
-  std::vector<std_msgs::Header> headers(window.frames.size());
   for (std::size_t i = 0; i < window.frames.size(); ++i) {
     const carve::stream::FrameOutput& frame = window.frames[i];
-    std_msgs::Header& header = headers[i];
+    std_msgs::Header header;
     header.stamp = poses[i].header.stamp;
     header.frame_id = cameraFrame(frame);
-    publishTransform(T_map_C[i], header.stamp, header.frame_id);
-    pose_pub_.publish(boost::make_shared<geometry_msgs::PoseStamped>(poses[i]));
-    path_.poses.push_back(poses[i]);
     if (depth_pub_.getNumSubscribers() > 0) depth_pub_.publish(toFloatImage(frame.depth, header));
     if (confidence_pub_.getNumSubscribers() > 0 && !frame.confidence.empty())
       confidence_pub_.publish(toFloatImage(frame.confidence, header));
     if (info_pub_.getNumSubscribers() > 0) info_pub_.publish(toCameraInfo(frame.camera, header));
+    if (points_pub_.getNumSubscribers() > 0)
+      points_pub_.publish(
+          toOrganisedCloud(frame.depth, frame.rgb, frame.confidence, frame.camera, header));
+    pose_pub_.publish(boost::make_shared<geometry_msgs::PoseStamped>(poses[i]));
+    path_.poses.push_back(poses[i]);
+    publishTransform(T_map_C[i], header.stamp, header.frame_id);
   }
   if (!window.frames.empty()) {
     const std::size_t max_length = static_cast<std::size_t>(std::max(1, config_.max_path_length));
@@ -232,11 +232,6 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
     }
     path_.header.stamp = summary->header.stamp;
     path_pub_.publish(boost::make_shared<nav_msgs::Path>(path_));
-  }
-  for (std::size_t i = 0; i < window.frames.size() && points_pub_.getNumSubscribers() > 0; ++i) {
-    const carve::stream::FrameOutput& frame = window.frames[i];
-    points_pub_.publish(
-        toOrganisedCloud(frame.depth, frame.rgb, frame.confidence, frame.camera, headers[i]));
   }
   if (!window.first_in_chain) window_pub_.publish(summary);
   return (ros::WallTime::now() - start).toSec() * 1e3;
