@@ -3,10 +3,10 @@
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 
-#include <cmath>
 #include <cstdio>
 
 #include "carve_ros/core/common/error.h"
+#include "carve_ros/core/engine/attention.h"
 #include "test_support.h"
 #include "vggt_test_util.h"
 
@@ -99,7 +99,7 @@ TEST(CarveBranch, NonzeroGateChangesTheOutputs) {
   EXPECT_GT(depth_change, 1e-6);
 }
 
-// The block's formula written with the modules' own forward() and PyTorch's attention maths.
+// The block's formula written with the modules' own forward() and the textbook attention.
 at::Tensor plainFusion(HighresFusionBlock& block, const at::Tensor& low, const at::Tensor& high,
                        int64_t heads) {
   const int64_t frames = low.size(0), nl = low.size(1), nh = high.size(1), dim = low.size(2);
@@ -109,9 +109,8 @@ at::Tensor plainFusion(HighresFusionBlock& block, const at::Tensor& low, const a
   const at::Tensor kv = block->kv->forward(block->norm_kv->forward(high))
                             .view({frames, nh, 2, heads, dim / heads})
                             .permute({2, 0, 3, 1, 4});
-  const at::Tensor weights =
-      at::softmax(at::matmul(q, kv[0].transpose(-2, -1)) / std::sqrt(double(dim / heads)), -1);
-  const at::Tensor fused = at::matmul(weights, kv[1]).transpose(1, 2).reshape({frames, nl, dim});
+  const at::Tensor fused =
+      naiveAttention(q, kv[0], kv[1]).transpose(1, 2).reshape({frames, nl, dim});
   return low + block->gate * block->proj->forward(fused);
 }
 
