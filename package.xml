@@ -47,6 +47,7 @@
 
   <test_depend>rostest</test_depend>
   <test_depend>gtest</test_depend>
+  <test_depend>benchmark</test_depend>  <!-- carve_bench_kernels; built only where found -->
   <test_depend>rospy</test_depend>
 
   <export>

@@ -7,6 +7,7 @@
 #include <boost/make_shared.hpp>
 
 #include <algorithm>
+#include <future>
 #include <map>
 #include <vector>
 
@@ -19,11 +20,15 @@ namespace carve_ros {
 WindowPublisher::WindowPublisher(ros::NodeHandle& nh, const CarveNodeletConfig& config,
                                  carve::loop::MapBuilder& map, std::string log_name)
     : config_(config), log_name_(std::move(log_name)), map_(map) {
-  depth_pub_ = nh.advertise<sensor_msgs::Image>(topics::kDepth, 4);
-  confidence_pub_ = nh.advertise<sensor_msgs::Image>(topics::kDepthConfidence, 4);
-  info_pub_ = nh.advertise<sensor_msgs::CameraInfo>(topics::kDepthCameraInfo, 4);
-  points_pub_ = nh.advertise<sensor_msgs::PointCloud2>(topics::kPoints, 4);
-  pose_pub_ = nh.advertise<geometry_msgs::PoseStamped>(topics::kPose, 16);
+  // A window leaves as one burst of up to window_size messages per topic: a subscriber that
+  // reads them a little later must find all of them queued, not the last 4.
+  const std::uint32_t burst =
+      static_cast<std::uint32_t>(std::max(4, config_.pipeline.windows.window_size));
+  depth_pub_ = nh.advertise<sensor_msgs::Image>(topics::kDepth, burst);
+  confidence_pub_ = nh.advertise<sensor_msgs::Image>(topics::kDepthConfidence, burst);
+  info_pub_ = nh.advertise<sensor_msgs::CameraInfo>(topics::kDepthCameraInfo, burst);
+  points_pub_ = nh.advertise<sensor_msgs::PointCloud2>(topics::kPoints, burst);
+  pose_pub_ = nh.advertise<geometry_msgs::PoseStamped>(topics::kPose, std::max(16u, burst));
   path_pub_ = nh.advertise<nav_msgs::Path>(topics::kPath, 1, /*latch=*/true);
   window_pub_ = nh.advertise<carve_ros::Window>(topics::kWindow, 4);
   // Not latched: a stale correction must not reach a map of a later chain (a replayed bag
@@ -209,21 +214,21 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
     tf_buffer_->canTransform(config_.odom_frame, cameraFrame(window.frames.back()),
                              poses.back().header.stamp, ros::Duration(config_.tf_timeout_s), &why);
   }
+  // Every frame's light outputs first (pose, TF, depth, CameraInfo), then the clouds, the one
+  // costly part (~6 MB each at 640x480): a TF or depth consumer does not wait for them.
+  std::vector<std_msgs::Header> headers(window.frames.size());
   for (std::size_t i = 0; i < window.frames.size(); ++i) {
     const carve::stream::FrameOutput& frame = window.frames[i];
-    std_msgs::Header header;
+    std_msgs::Header& header = headers[i];
     header.stamp = poses[i].header.stamp;
     header.frame_id = cameraFrame(frame);
+    publishTransform(T_map_C[i], header.stamp, header.frame_id);
+    pose_pub_.publish(boost::make_shared<geometry_msgs::PoseStamped>(poses[i]));
+    path_.poses.push_back(poses[i]);
     if (depth_pub_.getNumSubscribers() > 0) depth_pub_.publish(toFloatImage(frame.depth, header));
     if (confidence_pub_.getNumSubscribers() > 0 && !frame.confidence.empty())
       confidence_pub_.publish(toFloatImage(frame.confidence, header));
     if (info_pub_.getNumSubscribers() > 0) info_pub_.publish(toCameraInfo(frame.camera, header));
-    if (points_pub_.getNumSubscribers() > 0)
-      points_pub_.publish(
-          toOrganisedCloud(frame.depth, frame.rgb, frame.confidence, frame.camera, header));
-    pose_pub_.publish(boost::make_shared<geometry_msgs::PoseStamped>(poses[i]));
-    path_.poses.push_back(poses[i]);
-    publishTransform(T_map_C[i], header.stamp, header.frame_id);
   }
   if (!window.frames.empty()) {
     const std::size_t max_length = static_cast<std::size_t>(std::max(1, config_.max_path_length));
@@ -232,6 +237,20 @@ double WindowPublisher::publish(const carve::stream::WindowResult& window,
     }
     path_.header.stamp = summary->header.stamp;
     path_pub_.publish(boost::make_shared<nav_msgs::Path>(path_));
+  }
+  if (points_pub_.getNumSubscribers() > 0 && !window.frames.empty()) {
+    // Two stages in step: the next cloud is built on a helper thread while roscpp serialises
+    // this one for the subscribers in other processes (each about half of a cloud's cost).
+    auto build = [&window, &headers](std::size_t i) {
+      const carve::stream::FrameOutput& frame = window.frames[i];
+      return toOrganisedCloud(frame.depth, frame.rgb, frame.confidence, frame.camera, headers[i]);
+    };
+    std::future<sensor_msgs::PointCloud2Ptr> next = std::async(std::launch::async, build, 0);
+    for (std::size_t i = 0; i < window.frames.size(); ++i) {
+      const sensor_msgs::PointCloud2Ptr cloud = next.get();
+      if (i + 1 < window.frames.size()) next = std::async(std::launch::async, build, i + 1);
+      points_pub_.publish(cloud);
+    }
   }
   if (!window.first_in_chain) window_pub_.publish(summary);
   return (ros::WallTime::now() - start).toSec() * 1e3;

@@ -47,10 +47,13 @@ TEST(Attention, Bfloat16StaysCloseToFloat) {
   EXPECT_LT((out.to(at::kFloat) - naiveAttention(q, k, v)).abs().max().item<double>(), 5e-2);
 }
 
-TEST(Attention, TileRowsBoundTheScoreMemory) {
-  EXPECT_EQ(attentionTileRows(1), 512);
-  EXPECT_EQ(attentionTileRows(1041), 125);
-  EXPECT_EQ(attentionTileRows(100000), 32);
+TEST(Attention, TileRowsBoundTheScoreMemoryInEqualTiles) {
+  EXPECT_EQ(attentionTileRows(1, 1), 1);
+  EXPECT_EQ(attentionTileRows(5000, 1), 500);        // at most 512 rows: 10 tiles of 500
+  EXPECT_EQ(attentionTileRows(1041, 1041), 347);     // 2 MiB: 503 rows at most, 3 equal tiles
+  EXPECT_EQ(attentionTileRows(2082, 2082), 232);     // 251 at most, 9 tiles
+  EXPECT_EQ(attentionTileRows(100000, 100000), 32);  // at least 32 rows
+  EXPECT_EQ(attentionTileRows(20, 100000), 20);
 }
 
 }  // namespace

@@ -17,7 +17,13 @@ at::Tensor attention(const at::Tensor& q, const at::Tensor& k, const at::Tensor&
 // The textbook version with the full score matrix (what the reference computes); for tests.
 at::Tensor naiveAttention(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v);
 
-// Query rows per CPU tile for a key length: about 512 KiB of float scores, within [32, 512].
-int attentionTileRows(int64_t num_keys);
+// Query rows per CPU tile: about 2 MiB of float scores, at most 512 rows and at least 32 (or
+// all the queries), the queries split into tiles of equal height.
+int attentionTileRows(int64_t num_queries, int64_t num_keys);
+
+// attention() on the CPU with tiles of tile_rows queries instead of attentionTileRows' choice:
+// for benchmarks that compare tile heights.
+at::Tensor attentionWithTileRows(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v,
+                                 int64_t tile_rows);
 
 }  // namespace carve::engine
