@@ -3,12 +3,14 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include <ATen/ATen.h>
 #include <ATen/record_function.h>
 #include <torch/version.h>
 
+#include "carve_ros/core/common/error.h"
 #include "carve_ros/core/engine/cpu_gemm.h"
 #include "carve_ros/core/engine/cpu_parallel.h"
 #include "carve_ros/core/engine/cpu_softmax.h"
@@ -138,6 +140,9 @@ at::Tensor fusedCpuAttention(const at::Tensor& q_in, const at::Tensor& k_in, con
 
 at::Tensor attentionWithTileRows(const at::Tensor& q, const at::Tensor& k, const at::Tensor& v,
                                  int64_t tile_rows) {
+  if (tile_rows < 1) {
+    throw Error("attentionWithTileRows: tile_rows must be >= 1, got " + std::to_string(tile_rows));
+  }
   if (cpuGemmAvailable() && q.numel() > 0 && k.size(2) > 0) {
     if (q.scalar_type() == at::kFloat) return fusedCpuAttention<float>(q, k, v, tile_rows);
     if (q.scalar_type() == at::kBFloat16) {

@@ -4,6 +4,8 @@
 
 #include <ATen/ATen.h>
 
+#include "carve_ros/core/common/error.h"
+
 namespace carve::engine {
 namespace {
 
@@ -45,6 +47,18 @@ TEST(Attention, Bfloat16StaysCloseToFloat) {
   const at::Tensor out = attention(q.to(at::kBFloat16), k.to(at::kBFloat16), v.to(at::kBFloat16));
   EXPECT_EQ(out.scalar_type(), at::kBFloat16);
   EXPECT_LT((out.to(at::kFloat) - naiveAttention(q, k, v)).abs().max().item<double>(), 5e-2);
+}
+
+TEST(Attention, AnyTileHeightGivesTheSameResult) {
+  at::manual_seed(9);
+  const at::Tensor q = at::randn({1, 2, 300, 32}), k = at::randn({1, 2, 700, 32}),
+                   v = at::randn({1, 2, 700, 32});
+  const at::Tensor ref = naiveAttention(q, k, v);
+  for (const int64_t rows : {1, 7, 62, 300, 1000}) {
+    EXPECT_LT((attentionWithTileRows(q, k, v, rows) - ref).abs().max().item<double>(), 1e-5)
+        << rows << " rows";
+  }
+  EXPECT_THROW(attentionWithTileRows(q, k, v, 0), Error);
 }
 
 TEST(Attention, TileRowsBoundTheScoreMemoryInEqualTiles) {
