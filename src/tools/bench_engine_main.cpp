@@ -384,11 +384,12 @@ double median(std::vector<double> values) {
 // The GEMM roof: what one large square product reaches in the run's dtype, on the same device and
 // threads as the forwards (run()'s CpuThreadsScope covers it), through the GEMM the engine's
 // linear layers use there, so that the engine's achieved GFLOP/s reads as a share of what this
-// machine's GEMMs give it. fp32 on the CPU: dnnl_sgemm (cpuGemm, carve::engine::linear), not
-// at::mm, whose OpenBLAS is half as fast per core here (measured at 4096: 110 against 220 GFLOP
-// per CPU second, the whole vggt-1b fp32 forward 160) and would be no roof; elsewhere at::mm,
-// which is what at::linear runs (oneDNN for bf16 on the CPU, cuBLAS on CUDA). Median of a few reps
-// after warmups that page in the operands and start the thread pools.
+// machine's GEMMs give it. On the CPU: oneDNN's GEMMs (cpuGemm, carve::engine::linear), not
+// at::mm, whose fp32 OpenBLAS is half as fast per core here (measured at 4096: 110 against 220
+// GFLOP per CPU second, the whole vggt-1b fp32 forward 160) and whose bf16 matmul is ~15 % slower
+// than dnnl_gemm_bf16bf16f32 (767 against ~880 GFLOP/s): neither would be a roof. On CUDA
+// at::mm, which is what at::linear runs (cuBLAS). Median of a few reps after warmups that page in
+// the operands and start the thread pools.
 constexpr int64_t kRoofCpu = 4096, kRoofCuda = 8192;
 constexpr int kRoofWarmup = 2, kRoofRepeats = 3;
 
@@ -403,16 +404,21 @@ GemmRoof measureGemmRoof(int64_t n, at::ScalarType dtype, const at::Device& devi
   at::manual_seed(1);
   const auto options = at::TensorOptions().dtype(dtype).device(device);
   const at::Tensor a = at::randn({n, n}, options), b = at::randn({n, n}, options);
-  at::Tensor c = at::empty({n, n}, options);  // reused: the reps time the product, not malloc
-  const bool sgemm = device.is_cpu() && dtype == at::kFloat && cpuGemmAvailable();
+  const bool onednn = device.is_cpu() && cpuGemmAvailable() &&
+                      (dtype == at::kFloat || dtype == at::kBFloat16);
+  // Reused: the reps time the product, not malloc. oneDNN's bf16 GEMM writes float32.
+  at::Tensor c = at::empty({n, n}, onednn ? options.dtype(at::kFloat) : options);
   std::vector<double> ms, cpu_ms;
   for (int i = 0; i < kRoofWarmup + kRoofRepeats; ++i) {
     synchronize(device);  // CUDA: start the clock on an idle stream
     const auto start = Clock::now();
     const double cpu_start = processCpuMs();
-    if (sgemm) {
+    if (onednn && dtype == at::kFloat) {
       cpuGemm(/*trans_b=*/false, n, n, n, 1.0F, a.data_ptr<float>(), n, b.data_ptr<float>(), n,
               0.0F, c.data_ptr<float>(), n);
+    } else if (onednn) {
+      cpuGemm(/*trans_b=*/false, n, n, n, 1.0F, a.data_ptr<c10::BFloat16>(), n,
+              b.data_ptr<c10::BFloat16>(), n, 0.0F, c.data_ptr<float>(), n);
     } else {
       at::mm_out(c, a, b);
     }
@@ -424,7 +430,7 @@ GemmRoof measureGemmRoof(int64_t n, at::ScalarType dtype, const at::Device& devi
   }
   const double gflop = 2.0 * static_cast<double>(n) * static_cast<double>(n * n) * 1e-9;
   return {n, median(ms), median(cpu_ms), gflop / (median(ms) / 1000.0),
-          sgemm ? "dnnl_sgemm" : "at::mm"};
+          !onednn ? "at::mm" : dtype == at::kFloat ? "dnnl_sgemm" : "dnnl_gemm_bf16bf16f32"};
 }
 
 int run(Args args) {

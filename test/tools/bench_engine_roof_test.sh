@@ -40,9 +40,9 @@ def check_roof(name, dtype, gemms):
     log = open(os.path.join(sys.argv[1], name + ".log")).read()
     assert "GEMM roof (512x512 %s, %s" % (r["roof_gemm"], dtype) in log, log
     return r
-# fp32: the engine's oneDNN sgemm where this LibTorch exports it; bf16: at::mm (oneDNN too).
+# The engine's oneDNN GEMMs where this LibTorch exports them (sgemm, bf16bf16f32), else at::mm.
 r = check_roof("fp32-512", "fp32", ("dnnl_sgemm", "at::mm"))
-b = check_roof("bf16-512", "bf16", ("at::mm",))
+b = check_roof("bf16-512", "bf16", ("dnnl_gemm_bf16bf16f32", "at::mm"))
 s = last_json("fp32-0.json")
 assert s["roof_n"] == 0, s
 for key in ("roof_gemm", "roof_gflops", "roof_ms", "roof_cpu_ms", "roof_fraction",

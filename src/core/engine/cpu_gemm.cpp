@@ -1,5 +1,6 @@
 #include "carve_ros/core/engine/cpu_gemm.h"
 
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -50,27 +51,71 @@ void cpuGemm(bool trans_b, int64_t m, int64_t n, int64_t k, float alpha, const c
         "dnnl_gemm_bf16bf16f32", m, n, k);
 }
 
+namespace {
+
+// The rows of x as a [m, k] matrix with unit column stride, read in place where x allows.
+at::Tensor rowMatrix(const at::Tensor& x, int64_t k) {
+  at::Tensor rows = x.reshape({-1, k});
+  if (rows.stride(1) != 1 || rows.stride(0) < k) rows = rows.contiguous();
+  return rows;
+}
+
+at::Tensor withOutputWidth(const at::Tensor& y, const at::Tensor& x, int64_t n) {
+  std::vector<int64_t> shape(x.sizes().begin(), x.sizes().end());
+  shape.back() = n;
+  return y.view(shape);
+}
+
+// bf16: oneDNN's bf16 GEMM accumulates in float32 into a float32 block that starts as the bias,
+// rounded to bf16 once per block. At::linear's bf16 matmul is slower here (VGGT-1B's shapes,
+// 2 threads: 640-740 GFLOP/s against 860-880). Blocks of rows keep the float32 copy at 16 MiB
+// whatever the number of tokens.
+at::Tensor bf16Linear(const at::Tensor& x, const at::Tensor& weight, const at::Tensor& bias) {
+  const int64_t k = weight.size(1), n = weight.size(0);
+  const at::Tensor rows = rowMatrix(x, k);
+  const int64_t m = rows.size(0);
+  at::Tensor y = at::empty({m, n}, x.options().memory_format(at::MemoryFormat::Contiguous));
+  constexpr int64_t kBlockBytes = 16 * 1024 * 1024;
+  const int64_t block = std::min(m, std::max<int64_t>(64, kBlockBytes / (4 * n)));
+  const auto f32 = x.options().dtype(at::kFloat);
+  const at::Tensor bias_f32 = bias.defined() ? bias.to(at::kFloat) : at::Tensor();
+  at::Tensor acc = at::empty({block, n}, f32);
+  for (int64_t start = 0; start < m; start += block) {
+    const int64_t count = std::min(block, m - start);
+    at::Tensor part = acc.narrow(0, 0, count);
+    if (bias_f32.defined()) part.copy_(bias_f32.expand({count, n}));
+    cpuGemm(/*trans_b=*/true, count, n, k, 1.0F,
+            rows.data_ptr<c10::BFloat16>() + start * rows.stride(0), rows.stride(0),
+            weight.data_ptr<c10::BFloat16>(), k, bias_f32.defined() ? 1.0F : 0.0F,
+            part.data_ptr<float>(), n);
+    y.narrow(0, start, count).copy_(part);
+  }
+  return withOutputWidth(y, x, n);
+}
+
+}  // namespace
+
 at::Tensor linear(const at::Tensor& x, torch::nn::Linear& layer) {
   const at::Tensor& weight = layer->weight;
   const at::Tensor& bias = layer->bias;
-  if (x.is_cuda() || x.scalar_type() != at::kFloat || weight.scalar_type() != at::kFloat ||
+  const at::ScalarType dtype = x.scalar_type();
+  if (x.is_cuda() || (dtype != at::kFloat && dtype != at::kBFloat16) ||
+      weight.scalar_type() != dtype || (bias.defined() && bias.scalar_type() != dtype) ||
       !weight.is_contiguous() || x.size(-1) != weight.size(1) || x.numel() == 0 ||
       !cpuGemmAvailable()) {
     // Not layer->forward: the C++ frontend's linear is a matmul and a separate bias pass.
     return at::linear(x, weight, bias);
   }
   RECORD_FUNCTION("carve::linear", std::vector<c10::IValue>({}));
+  if (dtype == at::kBFloat16) return bf16Linear(x, weight, bias);
   const int64_t k = weight.size(1), n = weight.size(0);
-  at::Tensor rows = x.reshape({-1, k});
-  if (rows.stride(1) != 1 || rows.stride(0) < k) rows = rows.contiguous();
+  const at::Tensor rows = rowMatrix(x, k);
   const int64_t m = rows.size(0);
   const bool with_bias = bias.defined();
   at::Tensor y = with_bias ? bias.expand({m, n}).contiguous() : at::empty({m, n}, x.options());
   cpuGemm(/*trans_b=*/true, m, n, k, 1.0F, rows.data_ptr<float>(), rows.stride(0),
           weight.data_ptr<float>(), k, with_bias ? 1.0F : 0.0F, y.data_ptr<float>(), n);
-  std::vector<int64_t> shape(x.sizes().begin(), x.sizes().end());
-  shape.back() = n;
-  return y.view(shape);
+  return withOutputWidth(y, x, n);
 }
 
 }  // namespace carve::engine

@@ -29,6 +29,30 @@ TEST(CpuGemm, LinearReadsAStridedInput) {
       1e-5);
 }
 
+// bf16: float32 accumulation rounded once, so within one bf16 rounding (2^-8 relative) of the
+// exact product of the bf16 operands; over several row blocks (16 MiB of float32 output each),
+// strided, with and without bias.
+TEST(CpuGemm, Bfloat16LinearIsTheProductRoundedOnce) {
+  at::manual_seed(24);
+  for (const bool bias : {true, false}) {
+    torch::nn::Linear layer(torch::nn::LinearOptions(96, 4096).bias(bias));
+    layer->to(at::kBFloat16);
+    const at::Tensor x = at::randn({2, 1100, 160}).narrow(2, 32, 96).to(at::kBFloat16);
+    const at::Tensor got = linear(x, layer);
+    ASSERT_EQ(got.scalar_type(), at::kBFloat16);
+    ASSERT_EQ(got.sizes(), (at::IntArrayRef{2, 1100, 4096}));
+    const at::Tensor exact = at::linear(x.to(at::kDouble), layer->weight.to(at::kDouble),
+                                        bias ? layer->bias.to(at::kDouble) : at::Tensor());
+    const at::Tensor err = (got.to(at::kDouble) - exact).abs();
+    EXPECT_TRUE((err <= exact.abs() * (1.0 / 256) + 1e-5).all().item<bool>())
+        << "bias " << bias << ": max error " << err.max().item<double>();
+    // The same rounding as LibTorch's own bf16 linear, up to the order of the sums.
+    const at::Tensor aten = at::linear(x, layer->weight, layer->bias);
+    EXPECT_LT((got.to(at::kFloat) - aten.to(at::kFloat)).abs().max().item<double>(),
+              2.0 * aten.to(at::kFloat).abs().max().item<double>() / 256);
+  }
+}
+
 TEST(CpuGemm, MatricesOfBothDtypes) {
   if (!cpuGemmAvailable()) GTEST_SKIP() << "this LibTorch does not export oneDNN's GEMM";
   at::manual_seed(23);

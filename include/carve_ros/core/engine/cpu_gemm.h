@@ -26,11 +26,12 @@ void cpuGemm(bool trans_b, int64_t m, int64_t n, int64_t k, float alpha, const f
 void cpuGemm(bool trans_b, int64_t m, int64_t n, int64_t k, float alpha, const c10::BFloat16* a,
              int64_t lda, const c10::BFloat16* b, int64_t ldb, float beta, float* c, int64_t ldc);
 
-// layer(x) = x W^T + b over x's last dimension. On the CPU in float32 with oneDNN present this
-// is cpuGemm (threaded by the calling thread's OpenMP count, see above; its single-core speed
-// here equals OpenBLAS's AVX-512 kernels), with the bias written first and accumulated into;
-// otherwise at::linear (bias fused into the product, unlike layer->forward). Returns a
-// contiguous tensor.
+// layer(x) = x W^T + b over x's last dimension. On the CPU with oneDNN present, in float32 or
+// bf16 (x and the layer in the same dtype), this is cpuGemm (threaded by the calling thread's
+// OpenMP count, see above; in float32 its single-core speed here equals OpenBLAS's AVX-512
+// kernels), with the bias written first and accumulated into; bf16 accumulates in float32 and
+// rounds once. Otherwise at::linear (bias fused into the product, unlike layer->forward).
+// Returns a contiguous tensor.
 at::Tensor linear(const at::Tensor& x, torch::nn::Linear& layer);
 
 }  // namespace carve::engine
