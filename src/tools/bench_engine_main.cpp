@@ -404,8 +404,8 @@ GemmRoof measureGemmRoof(int64_t n, at::ScalarType dtype, const at::Device& devi
   at::manual_seed(1);
   const auto options = at::TensorOptions().dtype(dtype).device(device);
   const at::Tensor a = at::randn({n, n}, options), b = at::randn({n, n}, options);
-  const bool onednn = device.is_cpu() && cpuGemmAvailable() &&
-                      (dtype == at::kFloat || dtype == at::kBFloat16);
+  const bool onednn =
+      device.is_cpu() && cpuGemmAvailable() && (dtype == at::kFloat || dtype == at::kBFloat16);
   // Reused: the reps time the product, not malloc. oneDNN's bf16 GEMM writes float32.
   at::Tensor c = at::empty({n, n}, onednn ? options.dtype(at::kFloat) : options);
   std::vector<double> ms, cpu_ms;
@@ -430,7 +430,9 @@ GemmRoof measureGemmRoof(int64_t n, at::ScalarType dtype, const at::Device& devi
   }
   const double gflop = 2.0 * static_cast<double>(n) * static_cast<double>(n * n) * 1e-9;
   return {n, median(ms), median(cpu_ms), gflop / (median(ms) / 1000.0),
-          !onednn ? "at::mm" : dtype == at::kFloat ? "dnnl_sgemm" : "dnnl_gemm_bf16bf16f32"};
+          !onednn               ? "at::mm"
+          : dtype == at::kFloat ? "dnnl_sgemm"
+                                : "dnnl_gemm_bf16bf16f32"};
 }
 
 int run(Args args) {

@@ -1,7 +1,9 @@
-// carve_bench_kernels: Google Benchmark of the engine's CPU attention kernels, each next to its
+// carve_bench_kernels: Google Benchmark of the engine's CPU kernels, each next to its
 // baseline in the same run.
 //   softmax: the AVX-512 kernel against the portable one (cpu_softmax.h), float32 and bf16
 //            outputs, one tile of scores as the attention sees it (232 queries x 2082 keys);
+//   linear: a VGGT-1B MLP layer (2082 tokens, 1024 -> 4096, bias) through carve::engine::linear
+//            against at::linear, in float32 and bf16;
 //   attention: VGGT-1B's global attention over 2 frames at 518x392 ([1, 16, 2082, 64]) in
 //            float32 and bf16, in the tiles attentionTileRows() chooses against the 62-row
 //            tiles of the former 512 KiB rule.
@@ -16,6 +18,7 @@
 #include <ATen/Parallel.h>
 
 #include "carve_ros/core/engine/attention.h"
+#include "carve_ros/core/engine/cpu_gemm.h"
 #include "carve_ros/core/engine/cpu_runtime.h"
 #include "carve_ros/core/engine/cpu_softmax.h"
 
@@ -81,8 +84,29 @@ void BM_GlobalAttention(benchmark::State& state) {
   state.counters["tile_rows"] = static_cast<double>(tile);
 }
 
+// range(0): 0 float32, 1 bf16; range(1): 0 at::linear, 1 carve::engine::linear.
+void BM_MlpLinear(benchmark::State& state) {
+  const at::ScalarType dtype = state.range(0) == 1 ? at::kBFloat16 : at::kFloat;
+  at::manual_seed(0);
+  torch::nn::Linear layer(torch::nn::LinearOptions(1024, 4096));
+  layer->to(dtype);
+  const at::Tensor x = at::randn({1, kTokens, 1024}).to(dtype);
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(state.range(1) == 1 ? carve::engine::linear(x, layer)
+                                                 : at::linear(x, layer->weight, layer->bias));
+  }
+  const double flop = 2.0 * kTokens * 1024 * 4096;
+  state.counters["GFLOP/s"] = benchmark::Counter(
+      flop * 1e-9 * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+
 BENCHMARK(BM_SoftmaxFloat32)->ArgName("avx512")->Arg(0)->Arg(1);
 BENCHMARK(BM_SoftmaxToBfloat16)->ArgName("avx512")->Arg(0)->Arg(1);
+BENCHMARK(BM_MlpLinear)
+    ->ArgNames({"bf16", "engine"})
+    ->ArgsProduct({{0, 1}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_GlobalAttention)
     ->ArgNames({"bf16", "chosen_tiles"})
     ->ArgsProduct({{0, 1}, {0, 1}})
