@@ -4,6 +4,8 @@
 //            outputs, one tile of scores as the attention sees it (232 queries x 2082 keys);
 //   linear: a VGGT-1B MLP layer (2082 tokens, 1024 -> 4096, bias) through carve::engine::linear
 //            against at::linear, in float32 and bf16;
+//   layer norm: bf16 rows of 1024 (a block's norms) and of 64 (its q/k norms), the engine's
+//            kernel (cpu_layer_norm.h) against LibTorch's;
 //   attention: VGGT-1B's global attention over 2 frames at 518x392 ([1, 16, 2082, 64]) in
 //            float32 and bf16, in the tiles attentionTileRows() chooses against the 62-row
 //            tiles of the former 512 KiB rule.
@@ -19,6 +21,7 @@
 
 #include "carve_ros/core/engine/attention.h"
 #include "carve_ros/core/engine/cpu_gemm.h"
+#include "carve_ros/core/engine/cpu_layer_norm.h"
 #include "carve_ros/core/engine/cpu_runtime.h"
 #include "carve_ros/core/engine/cpu_softmax.h"
 
@@ -100,8 +103,26 @@ void BM_MlpLinear(benchmark::State& state) {
       flop * 1e-9 * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 
+// range(0): the row width (1024 or 64); range(1): 0 LibTorch's layer_norm, 1 the engine's.
+void BM_LayerNormBfloat16(benchmark::State& state) {
+  const int64_t width = state.range(0);
+  torch::nn::LayerNorm norm(torch::nn::LayerNormOptions({width}));
+  norm->to(at::kBFloat16);
+  at::manual_seed(0);
+  const at::Tensor x = at::randn({kTokens * 1024 / width, width}).to(at::kBFloat16);
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(state.range(1) == 1 ? carve::engine::layerNorm(x, norm)
+                                                 : norm->forward(x));
+  }
+  state.SetItemsProcessed(state.iterations() * x.numel());
+}
+
 BENCHMARK(BM_SoftmaxFloat32)->ArgName("avx512")->Arg(0)->Arg(1);
 BENCHMARK(BM_SoftmaxToBfloat16)->ArgName("avx512")->Arg(0)->Arg(1);
+BENCHMARK(BM_LayerNormBfloat16)
+    ->ArgNames({"width", "engine"})
+    ->ArgsProduct({{1024, 64}, {0, 1}})
+    ->UseRealTime();
 BENCHMARK(BM_MlpLinear)
     ->ArgNames({"bf16", "engine"})
     ->ArgsProduct({{0, 1}, {0, 1}})

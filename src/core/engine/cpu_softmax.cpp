@@ -4,6 +4,8 @@
 #include <cstring>
 #include <vector>
 
+#include "carve_ros/core/engine/lane_sum.h"
+
 #if defined(__x86_64__) && (defined(__clang__) || (defined(__GNUC__) && __GNUC__ >= 9))
 #include <immintrin.h>
 #define CARVE_SOFTMAX_AVX512 1
@@ -48,7 +50,7 @@ inline uint16_t roundToBf16(float x) {  // to nearest even, NaN kept (as c10::BF
 
 // The portable kernel's loops are written so that GCC vectorises them per ISA: a plain float
 // max or sum over a row does not vectorise without -ffast-math (it would reorder the
-// operations), sixteen running lanes do.
+// operations), sixteen running lanes do (lane_sum.h).
 __attribute__((target_clones("avx512f", "avx2", "default"))) float portableMax(const float* x,
                                                                                int64_t n) {
   float lanes[16];
@@ -61,18 +63,6 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) float portableMax(c
   for (; i < n; ++i) max = std::max(max, x[i]);
   for (const float lane : lanes) max = std::max(max, lane);
   return max;
-}
-
-inline float laneSum(const float* x, int64_t n) {
-  float lanes[16] = {};
-  int64_t i = 0;
-  for (; i + 16 <= n; i += 16) {
-    for (int l = 0; l < 16; ++l) lanes[l] += x[i + l];
-  }
-  float sum = 0.0F;
-  for (; i < n; ++i) sum += x[i];
-  for (const float lane : lanes) sum += lane;
-  return sum;
 }
 
 // e = exp(x - max) for a row; x and e may be the same. Returns the sum of e. With bf16_out, e is
