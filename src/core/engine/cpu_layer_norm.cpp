@@ -2,30 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <vector>
 
 #include <ATen/ATen.h>
 
+#include "carve_ros/core/engine/bf16_bits.h"
 #include "carve_ros/core/engine/cpu_parallel.h"
 #include "carve_ros/core/engine/lane_sum.h"
 
 namespace carve::engine {
 namespace {
-
-float toFloat(uint16_t bf16) {
-  const uint32_t bits = static_cast<uint32_t>(bf16) << 16;
-  float value;
-  std::memcpy(&value, &bits, sizeof(value));
-  return value;
-}
-
-uint16_t toBf16(float value) {  // round to nearest even, as c10::BFloat16 does
-  uint32_t bits;
-  std::memcpy(&bits, &value, sizeof(bits));
-  const uint32_t rounded = (bits + 0x7FFFU + ((bits >> 16) & 1U)) >> 16;
-  return std::isnan(value) ? uint16_t{0x7FC0} : static_cast<uint16_t>(rounded);
-}
 
 // One row: two passes in float32 (mean, then the variance around it, as exact as LibTorch's
 // float kernel), then the affine map. Cloned per ISA so the loops vectorise where the CPU can
@@ -33,12 +19,12 @@ uint16_t toBf16(float value) {  // round to nearest even, as c10::BFloat16 does
 __attribute__((target_clones("avx512f", "avx2", "default"))) void normRow(
     const uint16_t* x, uint16_t* y, const float* weight, const float* bias, int64_t c, float eps,
     float* row) {
-  for (int64_t i = 0; i < c; ++i) row[i] = toFloat(x[i]);
+  for (int64_t i = 0; i < c; ++i) row[i] = bf16BitsToFloat(x[i]);
   const float mean = laneSum(row, c) / static_cast<float>(c);
   const float sq = laneSum(row, c, [mean](float v) { return (v - mean) * (v - mean); });
   const float rstd = 1.0F / std::sqrt(sq / static_cast<float>(c) + eps);
   for (int64_t i = 0; i < c; ++i) {
-    y[i] = toBf16((row[i] - mean) * rstd * weight[i] + bias[i]);
+    y[i] = floatToBf16Bits((row[i] - mean) * rstd * weight[i] + bias[i]);
   }
 }
 

@@ -4,6 +4,7 @@
 #include <cstring>
 #include <vector>
 
+#include "carve_ros/core/engine/bf16_bits.h"
 #include "carve_ros/core/engine/lane_sum.h"
 
 #if defined(__x86_64__) && (defined(__clang__) || (defined(__GNUC__) && __GNUC__ >= 9))
@@ -41,13 +42,6 @@ inline float expNonPositive(float t) {
   return p * power;
 }
 
-inline uint16_t roundToBf16(float x) {  // to nearest even, NaN kept (as c10::BFloat16)
-  uint32_t bits;
-  std::memcpy(&bits, &x, sizeof(bits));
-  const uint32_t rounded = (bits + 0x7FFFU + ((bits >> 16) & 1U)) >> 16;
-  return static_cast<uint16_t>(x != x ? 0x7FC0U : rounded);
-}
-
 // The portable kernel's loops are written so that GCC vectorises them per ISA: a plain float
 // max or sum over a row does not vectorise without -ffast-math (it would reorder the
 // operations), sixteen running lanes do (lane_sum.h).
@@ -73,7 +67,7 @@ __attribute__((target_clones("avx512f", "avx2", "default"))) float portableExp(c
                                                                                uint16_t* bf16_out) {
   for (int64_t i = 0; i < n; ++i) e[i] = expNonPositive(x[i] - max);
   if (bf16_out != nullptr) {
-    for (int64_t i = 0; i < n; ++i) bf16_out[i] = roundToBf16(e[i]);
+    for (int64_t i = 0; i < n; ++i) bf16_out[i] = floatToBf16Bits(e[i]);
   }
   return laneSum(e, n);
 }
@@ -116,7 +110,7 @@ CARVE_AVX512 inline __m512 avx512ExpNonPositive(__m512 t) {
   return _mm512_scalef_ps(p, fn);
 }
 
-// roundToBf16 on 16 lanes.
+// floatToBf16Bits on 16 lanes.
 CARVE_AVX512 inline __m256i avx512ToBf16(__m512 x) {
   const __m512i bits = _mm512_castps_si512(x);
   const __m512i odd = _mm512_and_si512(_mm512_srli_epi32(bits, 16), _mm512_set1_epi32(1));
