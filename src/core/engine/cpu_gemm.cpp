@@ -67,7 +67,7 @@ at::Tensor withOutputWidth(const at::Tensor& y, const at::Tensor& x, int64_t n) 
 }
 
 // bf16: oneDNN's bf16 GEMM accumulates in float32 into a float32 block that starts as the bias,
-// rounded to bf16 once per block. At::linear's bf16 matmul is slower here (VGGT-1B's shapes,
+// rounded to bf16 once per block. LibTorch's bf16 at::linear is slower here (VGGT-1B's shapes,
 // 2 threads: 640-740 GFLOP/s against 860-880). Blocks of rows keep the float32 copy at 16 MiB
 // whatever the number of tokens.
 at::Tensor bf16Linear(const at::Tensor& x, const at::Tensor& weight, const at::Tensor& bias) {
