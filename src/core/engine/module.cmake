@@ -19,14 +19,15 @@ carve_add_tool(carve_bench_engine SOURCES ${CARVE_SOURCE_DIR}/src/tools/bench_en
                DEPS carve_engine_net nlohmann_json::nlohmann_json)
 target_compile_definitions(carve_bench_engine PRIVATE CARVE_NO_OPENCV)  # as in the standalone build
 carve_engine_cuda_memory_stats(carve_bench_engine)
-# The attention kernels against their baselines (Google Benchmark); a short run as a smoke test.
+# The CPU kernels (softmax, attention tiles, linear, layer norm) against their baselines (Google
+# Benchmark); a short run of each new kernel as a smoke test.
 find_package(benchmark QUIET)
 if(benchmark_FOUND)
   carve_add_tool(carve_bench_kernels SOURCES ${CARVE_SOURCE_DIR}/src/tools/bench_kernels_main.cpp
                  DEPS carve_engine_net benchmark::benchmark)
   add_test(NAME tools_bench_kernels_smoke
            COMMAND carve_bench_kernels --benchmark_min_time=0.01
-                   --benchmark_filter=Softmax|GlobalAttention/bf16:1/chosen_tiles:1)
+                   --benchmark_filter=Softmax|GlobalAttention/bf16:1/chosen_tiles:1|MlpLinear/bf16:1/engine:1|LayerNorm.*engine:1)
   set_tests_properties(tools_bench_kernels_smoke PROPERTIES LABELS "core;tools" TIMEOUT 120)
 endif()
 # The bench's GEMM roof as a user runs it: the tiny fixture's config, --roof 512 and --roof 0.
